@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.25)
+project(gridleap VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(GRIDLEAP_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(GRIDLEAP_TESTS "Build the tests" ON)
+
+if(GRIDLEAP_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+find_package(glm REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+
+set(GRIDLEAP_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
+set(GRIDLEAP_VERSION_STRING ${PROJECT_VERSION})
+
+# Each library lives in its own folder; sources are globbed so adding a file needs no CMake edit.
+add_subdirectory(server/core)
+add_subdirectory(server/store)
+foreach(lib image render batch net)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/${lib}/CMakeLists.txt)
+    add_subdirectory(server/${lib})
+  endif()
+endforeach()
+add_subdirectory(server/cli)
+
+if(GRIDLEAP_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# One command: install what is missing, build with AddressSanitizer and UBSan (Debug), run every
+# test.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+bash deploy/install.sh
+cmake --preset debug-asan >/dev/null
+cmake --build --preset debug-asan -j"$(nproc)"
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+ctest --preset debug-asan

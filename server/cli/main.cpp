@@ -1,0 +1,66 @@
+#include <algorithm>
+#include <cstdio>
+#include <map>
+
+#include "cli/command.h"
+#include "core/error.h"
+
+namespace gridleap::cli {
+std::vector<Command>& registry() {
+  static std::vector<Command> r;  // filled during static initialisation, before main
+  return r;
+}
+}  // namespace gridleap::cli
+
+int main(int argc, char** argv) {
+  using namespace gridleap;
+  CLI::App app{"gridleap: ray-guided volume rendering of data larger than memory"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", GRIDLEAP_VERSION);
+  auto& reg = cli::registry();
+  std::sort(reg.begin(), reg.end(), [](auto& a, auto& b) { return a.order < b.order; });
+  std::map<CLI::App*, std::function<int()>> runners;
+  for (auto& c : reg) {
+    std::function<int()> run;
+    CLI::App* sub = nullptr;
+    size_t before = app.get_subcommands({}).size();
+    run = c.setup(app);
+    auto subs = app.get_subcommands({});
+    if (subs.size() > before) sub = subs.back();
+    if (sub) runners[sub] = run;
+  }
+  CLI::App* help = app.add_subcommand("help", "Show the commands, or one command's options");
+  std::string topic;
+  help->add_option("command", topic, "a subcommand");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  if (help->parsed()) {
+    if (topic.empty()) {
+      std::fputs(app.help().c_str(), stdout);
+      return 0;
+    }
+    try {
+      std::fputs(app.get_subcommand(topic)->help().c_str(), stdout);
+      return 0;
+    } catch (const CLI::OptionNotFound&) {
+      std::fprintf(stderr, "gridleap help: unknown command '%s'\n", topic.c_str());
+      return 2;
+    }
+  }
+  for (auto& [sub, run] : runners) {
+    if (!sub->parsed()) continue;
+    try {
+      return run();
+    } catch (const Error& e) {
+      std::fprintf(stderr, "gridleap %s: %s\n", sub->get_name().c_str(), e.what());
+      return e.exit_code();
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "gridleap %s: %s\n", sub->get_name().c_str(), e.what());
+      return 1;
+    }
+  }
+  return 2;
+}

@@ -1,0 +1,5 @@
+file(GLOB CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(gridleap_core STATIC ${CORE_SOURCES})
+target_include_directories(gridleap_core PUBLIC ${GRIDLEAP_ROOT}/server)
+target_link_libraries(gridleap_core PUBLIC glm::glm nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_definitions(gridleap_core PUBLIC GRIDLEAP_VERSION="${GRIDLEAP_VERSION_STRING}")

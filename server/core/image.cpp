@@ -1,0 +1,37 @@
+#include "core/image.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/error.h"
+
+namespace gridleap {
+
+std::vector<uint8_t> to_rgb8(const ImageRGBA& img, const float background[3]) {
+  std::vector<uint8_t> out(size_t(img.width) * img.height * 3);
+  for (size_t i = 0, n = size_t(img.width) * img.height; i < n; ++i) {
+    const float* p = &img.rgba[i * 4];
+    for (int c = 0; c < 3; ++c) {
+      float x = p[c] + (1.0f - p[3]) * background[c];
+      out[i * 3 + c] = uint8_t(std::lround(255.0f * std::clamp(x, 0.0f, 1.0f)));
+    }
+  }
+  return out;
+}
+
+double psnr_rgb8(const ImageRGBA& a, const ImageRGBA& b) {
+  GL_CHECK(a.width == b.width && a.height == b.height);
+  const float black[3] = {0, 0, 0};
+  auto x = to_rgb8(a, black), y = to_rgb8(b, black);
+  double se = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    double d = double(x[i]) - double(y[i]);
+    se += d * d;
+  }
+  if (se == 0) return std::numeric_limits<double>::infinity();
+  double mse = se / double(x.size());
+  return 10.0 * std::log10(255.0 * 255.0 / mse);
+}
+
+}  // namespace gridleap

@@ -1,0 +1,90 @@
+#pragma once
+// The frame loop every front end drives (render, serve, batch): set a scene, run passes until
+// converged, read the picture after each pass. No Vulkan or network types here.
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/image.h"
+#include "core/tf.h"
+#include "store/brick_source.h"
+
+namespace gridleap {
+
+enum class Engine { Vulkan, Reference };
+enum class Strategy { Greedy, Global };  // Algorithms 2 and 3 of the design reference
+enum class DebugView { None, Classification, Lod };
+
+// Per-frame parameters (may change between frames of one renderer).
+struct FrameParams {
+  int width = 512, height = 512;
+  double step = 0.5;         // in finest voxels (model section 5)
+  double ert = 0.99;         // early ray termination threshold
+  double pixel_error = 1.0;  // LOD error bound in pixels
+  bool shading = false;
+  bool full_res = false;     // force level 0 everywhere
+  int max_passes = 1000;
+  Strategy strategy = Strategy::Greedy;
+  DebugView debug = DebugView::None;
+};
+
+// Per-renderer resources (fixed for the renderer's lifetime).
+struct RendererConfig {
+  Engine engine = Engine::Vulkan;
+  int brick = 32;                // render brick edge b: 16, 32, 64
+  uint64_t pool_mb = 256;        // GPU brick pool
+  uint32_t hash_size = 4096;     // entries of the missing-brick hash table
+  int device = -1;               // Vulkan physical device index; -1: best (or GRIDLEAP_DEVICE)
+  int threads = 0;               // decode / reference worker threads; 0: all cores
+  bool validation = false;       // VK_LAYER_KHRONOS_validation; messages fail the frame
+};
+
+struct PassStats {
+  double raycast_ms = 0, readback_ms = 0, io_ms = 0, decompress_ms = 0, upload_ms = 0,
+         classify_ms = 0, total_ms = 0;
+  uint64_t bricks_requested = 0, requests_dropped = 0, bricks_loaded = 0, bricks_evicted = 0;
+  uint64_t working_set_bricks = 0, working_set_bytes = 0;
+  uint64_t cache_hits = 0, cache_misses = 0;
+  uint64_t rays_finished = 0, samples = 0;
+  nlohmann::json to_json() const;
+  void accumulate(const PassStats& o);  // sums times and counts; working set takes the max
+};
+
+struct FrameStats {
+  bool converged = false;
+  int passes = 0;
+  std::vector<PassStats> per_pass;
+  PassStats total;
+  nlohmann::json to_json() const;  // {converged, passes, total: {...}, per_pass: [...]}
+};
+
+class FrameRenderer {
+ public:
+  virtual ~FrameRenderer() = default;
+  // Starts a new frame. Keeps what the pool already holds; a TF change starts reclassification.
+  // Throws UsageError on bad parameters.
+  virtual void begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) = 0;
+  // Runs one pass; the image after it is whole (coarse where data are missing). Returns true
+  // when the frame has converged (model section 7). Throws Error on I/O or device failure.
+  virtual bool pass(PassStats* stats) = 0;
+  virtual const ImageRGBA& image() const = 0;
+  // Extra per-pixel layers of the last pass: depth where A first reached 0.5 (inf if never),
+  // mean level sampled, classification code (0 none, 1 empty-leapt, 2 saturated, 3 dense).
+  virtual const std::vector<float>& depth_layer() const = 0;
+  virtual const std::vector<float>& lod_layer() const = 0;
+  virtual const std::vector<float>& class_layer() const = 0;
+  virtual const BrickSource& source() const = 0;
+};
+
+std::unique_ptr<FrameRenderer> make_renderer(std::shared_ptr<BrickSource> src,
+                                             const RendererConfig& cfg);
+
+// Runs passes until converged or p.max_passes; fills stats.
+FrameStats render_frame(FrameRenderer& r, const Camera& cam, const TransferFunction& tf,
+                        const FrameParams& p);
+
+}  // namespace gridleap

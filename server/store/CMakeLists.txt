@@ -1,0 +1,10 @@
+file(GLOB STORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(gridleap_store STATIC ${STORE_SOURCES})
+find_package(NIFTI REQUIRED)
+pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+pkg_check_modules(TIFF REQUIRED IMPORTED_TARGET libtiff-4)
+find_package(ZLIB REQUIRED)
+find_library(TEEM_LIB teem REQUIRED)
+target_link_libraries(gridleap_store PUBLIC gridleap_core
+  PRIVATE PkgConfig::LZ4 PkgConfig::ZSTD PkgConfig::TIFF ZLIB::ZLIB NIFTI::niftiio NIFTI::znz ${TEEM_LIB})

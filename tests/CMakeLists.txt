@@ -1,0 +1,24 @@
+# One GoogleTest executable per library, mirroring server/.
+function(gridleap_test_dir dir)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
+  if(NOT srcs)
+    return()
+  endif()
+  add_executable(test_${dir} ${srcs})
+  target_include_directories(test_${dir} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(test_${dir} PRIVATE GTest::gtest GTest::gtest_main ${ARGN})
+  target_compile_definitions(test_${dir} PRIVATE
+    GRIDLEAP_BIN="$<TARGET_FILE:gridleap>"
+    GRIDLEAP_SOURCE_DIR="${GRIDLEAP_ROOT}")
+  add_dependencies(test_${dir} gridleap)
+  gtest_discover_tests(test_${dir} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+gridleap_test_dir(core gridleap_core)
+gridleap_test_dir(store gridleap_store)
+foreach(lib image render batch net)
+  if(TARGET gridleap_${lib})
+    gridleap_test_dir(${lib} gridleap_${lib})
+  endif()
+endforeach()
+gridleap_test_dir(cli gridleap_store)
