@@ -1,5 +1,6 @@
 #pragma once
 // A rendered frame: premultiplied linear colour C and alpha A per pixel (model section 6).
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
