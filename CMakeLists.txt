@@ -26,9 +26,10 @@ set(GRIDLEAP_VERSION_STRING ${PROJECT_VERSION})
 
 # Each library lives in its own folder; sources are globbed so adding a file needs no CMake edit.
 add_subdirectory(server/core)
-add_subdirectory(server/store)
-foreach(lib image render batch net)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/${lib}/CMakeLists.txt)
+# A library folder joins the build once it has sources (folders fill in as work lands).
+foreach(lib store image render batch net)
+  file(GLOB _srcs ${CMAKE_CURRENT_SOURCE_DIR}/server/${lib}/*.cpp)
+  if(_srcs AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/${lib}/CMakeLists.txt)
     add_subdirectory(server/${lib})
   endif()
 endforeach()

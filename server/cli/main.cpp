@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
   }
   if (help->parsed()) {
     if (topic.empty()) {
-      std::fputs(app.help().c_str(), stdout);
+      std::fputs(app.get_formatter()->make_help(&app, "gridleap", CLI::AppFormatMode::Normal).c_str(), stdout);
       return 0;
     }
     try {
