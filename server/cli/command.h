@@ -1,5 +1,14 @@
 #pragma once
 // Each subcommand lives in its own file and registers itself here; main() builds the CLI11 app.
+//
+//   static gridleap::cli::Register reg("info", 20, [](CLI::App& app, gridleap::cli::Runner& run) {
+//     auto* sub = app.add_subcommand("info", "...");
+//     ... add options bound to shared_ptr'd state ...
+//     run = [=] { ...; return 0; };
+//     return sub;
+//   });
+//
+// `gridleap bench <name>` subcommands use bench_group(app) as their parent.
 #include <CLI/CLI.hpp>
 #include <functional>
 #include <string>
@@ -7,19 +16,30 @@
 
 namespace gridleap::cli {
 
+using Runner = std::function<int()>;
+// Creates the (leaf) subcommand, sets `run`, returns the subcommand.
+using Setup = std::function<CLI::App*(CLI::App& app, Runner& run)>;
+
 struct Command {
   std::string name;
   int order;  // position in `gridleap help`
-  // Adds the subcommand to app and returns the function that runs it (returns an exit status).
-  std::function<std::function<int()>(CLI::App& app)> setup;
+  Setup setup;
 };
 
 std::vector<Command>& registry();
 
 struct Register {
-  Register(std::string name, int order, std::function<std::function<int()>(CLI::App&)> setup) {
+  Register(std::string name, int order, Setup setup) {
     registry().push_back({std::move(name), order, std::move(setup)});
   }
 };
+
+// The `bench` group, created on first use.
+inline CLI::App* bench_group(CLI::App& app) {
+  if (auto* b = app.get_subcommand_no_throw("bench")) return b;
+  auto* b = app.add_subcommand("bench", "Benchmarks that print JSON");
+  b->require_subcommand(1);
+  return b;
+}
 
 }  // namespace gridleap::cli

@@ -19,15 +19,11 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", GRIDLEAP_VERSION);
   auto& reg = cli::registry();
   std::sort(reg.begin(), reg.end(), [](auto& a, auto& b) { return a.order < b.order; });
-  std::map<CLI::App*, std::function<int()>> runners;
+  std::map<CLI::App*, cli::Runner> runners;
   for (auto& c : reg) {
-    std::function<int()> run;
-    CLI::App* sub = nullptr;
-    size_t before = app.get_subcommands({}).size();
-    run = c.setup(app);
-    auto subs = app.get_subcommands({});
-    if (subs.size() > before) sub = subs.back();
-    if (sub) runners[sub] = run;
+    cli::Runner run;
+    CLI::App* sub = c.setup(app, run);
+    if (sub && run) runners[sub] = run;
   }
   CLI::App* help = app.add_subcommand("help", "Show the commands, or one command's options");
   std::string topic;
@@ -57,6 +53,8 @@ int main(int argc, char** argv) {
     } catch (const Error& e) {
       std::fprintf(stderr, "gridleap %s: %s\n", sub->get_name().c_str(), e.what());
       return e.exit_code();
+    } catch (const CLI::ParseError& e) {
+      return app.exit(e) == 0 ? 0 : 2;
     } catch (const std::exception& e) {
       std::fprintf(stderr, "gridleap %s: %s\n", sub->get_name().c_str(), e.what());
       return 1;
