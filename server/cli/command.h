@@ -36,7 +36,8 @@ struct Register {
 
 // The `bench` group, created on first use.
 inline CLI::App* bench_group(CLI::App& app) {
-  if (auto* b = app.get_subcommand_no_throw("bench")) return b;
+  for (auto* b : app.get_subcommands({}))
+    if (b->get_name() == "bench") return b;
   auto* b = app.add_subcommand("bench", "Benchmarks that print JSON");
   b->require_subcommand(1);
   return b;
