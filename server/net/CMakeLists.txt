@@ -1,0 +1,32 @@
+# The render server: Beast listener, HTTP and WebSocket sessions, the stream scheduler and the
+# protocol. Boost.Beast stays inside this library; nothing below it includes a network header.
+# It joins the build once the libraries it drives are there (they land in parallel).
+foreach(dep gridleap_render gridleap_image gridleap_store)
+  if(NOT TARGET ${dep})
+    message(STATUS "gridleap_net: waiting for ${dep}")
+    return()
+  endif()
+endforeach()
+file(GLOB NET_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+find_package(Boost 1.81 REQUIRED)
+
+# proto/ (schemas and the OpenAPI document) is compiled in, so the server validates against
+# exactly the files the clients are tested with, wherever the binary runs.
+file(GLOB PROTO_FILES CONFIGURE_DEPENDS ${GRIDLEAP_ROOT}/proto/schemas/*.json ${GRIDLEAP_ROOT}/proto/openapi.json)
+set(PROTO_EMBED ${CMAKE_CURRENT_BINARY_DIR}/proto_embed.cpp)
+string(REPLACE ";" "|" PROTO_FILES_ARG "${PROTO_FILES}")
+add_custom_command(
+  OUTPUT ${PROTO_EMBED}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${PROTO_EMBED} -DROOT=${GRIDLEAP_ROOT}/proto
+          "-DFILES=${PROTO_FILES_ARG}" -P ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+  DEPENDS ${PROTO_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+  COMMENT "embedding proto/"
+  VERBATIM)
+
+add_library(gridleap_net STATIC ${NET_SOURCES} ${PROTO_EMBED})
+target_include_directories(gridleap_net PUBLIC ${GRIDLEAP_ROOT}/server)
+target_compile_definitions(gridleap_net PRIVATE GRIDLEAP_WEB_ROOT="${GRIDLEAP_ROOT}/client/web"
+  BOOST_ASIO_NO_DEPRECATED BOOST_BEAST_USE_STD_STRING_VIEW)
+target_link_libraries(gridleap_net
+  PUBLIC gridleap_render gridleap_image gridleap_store gridleap_core
+  PRIVATE Boost::headers Threads::Threads)
