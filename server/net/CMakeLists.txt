@@ -12,7 +12,8 @@ find_package(Boost 1.81 REQUIRED)
 
 # proto/ (schemas and the OpenAPI document) is compiled in, so the server validates against
 # exactly the files the clients are tested with, wherever the binary runs.
-file(GLOB PROTO_FILES CONFIGURE_DEPENDS ${GRIDLEAP_ROOT}/proto/schemas/*.json ${GRIDLEAP_ROOT}/proto/openapi.json)
+file(GLOB PROTO_FILES CONFIGURE_DEPENDS ${GRIDLEAP_ROOT}/proto/schemas/*.json ${GRIDLEAP_ROOT}/proto/openapi.json
+  ${GRIDLEAP_ROOT}/proto/frame.md)
 set(PROTO_EMBED ${CMAKE_CURRENT_BINARY_DIR}/proto_embed.cpp)
 string(REPLACE ";" "|" PROTO_FILES_ARG "${PROTO_FILES}")
 add_custom_command(

@@ -236,6 +236,13 @@ void handle_http(const std::shared_ptr<Shared>& sh, Request&& req, Send send) {
     if (!doc) return counted(error_response(req, http::status::not_found, "not_found", "no OpenAPI document"));
     return counted(make_response(req, http::status::ok, std::string(*doc), "application/json"));
   }
+  if (path.rfind("/proto/", 0) == 0) {
+    const std::string_view* doc = proto_file(path.substr(7));
+    if (!doc) return counted(error_response(req, http::status::not_found, "not_found", "no such file: " + path));
+    return counted(make_response(req, http::status::ok, std::string(*doc),
+                                 path.size() > 3 && path.substr(path.size() - 3) == ".md" ? "text/markdown; charset=utf-8"
+                                                                                           : "application/json"));
+  }
   bool api = path == "/metrics" || path.rfind("/api/", 0) == 0;
   if (api && !sh->bearer_ok(req)) {
     auto r = error_response(req, http::status::unauthorized, "unauthorized",
