@@ -113,7 +113,7 @@ std::unique_ptr<VolumeReader> open_nifti(const std::string& path) {
   if (!(h.vox_offset >= 352) || h.vox_offset != std::floor(h.vox_offset))
     throw Error(path + ": malformed NIfTI-1 header (vox_offset = " + std::to_string(h.vox_offset) +
                 ")");
-  if (!nifti_hdr_looks_good(&raw))
+  if (!nifti_hdr_looks_good(&h))  // host order; nifti_convert_nhdr2nim swaps for itself
     throw Error(path + ": malformed NIfTI-1 header (rejected by nifticlib)");
   std::unique_ptr<nifti_image, NimDeleter> nim(nifti_convert_nhdr2nim(raw, path.c_str()));
   if (!nim) throw Error(path + ": malformed NIfTI-1 header");

@@ -306,6 +306,27 @@ TEST_P(NiftiTypes, PlainAndGzipRoundTripWithoutScaling) {
   }
 }
 
+TEST_P(NiftiTypes, BigEndianFile) {
+  TempDir dir;
+  auto v = make_volume(kOdd, GetParam(), 33);
+  NiftiOptions o;
+  o.pixdim = {2, 1, 3};
+  o.scl_slope = 0.5f;
+  o.sform_code = 1;
+  const float s[3][4] = {{2, 0, 0, -5}, {0, 1, 0, 6}, {0, 0, 3, 7}};
+  std::memcpy(o.srow, s, sizeof s);
+  auto h = nifti_header_big_endian(nifti_header(v.dims, nifti_datatype(v.dtype), short(8 * v.esize()), o));
+  auto data = swapped(v.bytes, v.esize());
+  std::string p = dir / "be.nii";
+  write_nifti_bytes(p, h, data.data(), data.size(), false);
+  auto r = open_volume(p, {});
+  expect_volume(*r, v, {2, 1, 3});
+  const auto& m = r->info().metadata.at("nifti");
+  EXPECT_DOUBLE_EQ(m.at("scl_slope").get<double>(), 0.5);
+  EXPECT_DOUBLE_EQ(m.at("affine").at(2).at(3).get<double>(), 7.0);
+  EXPECT_DOUBLE_EQ(m.at("affine").at(0).at(0).get<double>(), 2.0);
+}
+
 TEST(Nifti, QformAffineIsRecorded) {
   TempDir dir;
   auto v = make_volume({5, 4, 3}, DType::I16, 4);

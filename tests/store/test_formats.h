@@ -239,6 +239,48 @@ inline nifti_1_header nifti_header(const Dims3& dims, short datatype, short bitp
   return h;
 }
 
+// The header as a big-endian machine writes it: every numeric field byte-reversed in place.
+inline nifti_1_header nifti_header_big_endian(nifti_1_header h) {
+  auto rev = [](auto& x) {
+    auto* p = reinterpret_cast<unsigned char*>(&x);
+    std::reverse(p, p + sizeof x);
+  };
+  rev(h.sizeof_hdr);
+  rev(h.extents);
+  rev(h.session_error);
+  for (auto& d : h.dim) rev(d);
+  rev(h.intent_p1);
+  rev(h.intent_p2);
+  rev(h.intent_p3);
+  rev(h.intent_code);
+  rev(h.datatype);
+  rev(h.bitpix);
+  rev(h.slice_start);
+  for (auto& d : h.pixdim) rev(d);
+  rev(h.vox_offset);
+  rev(h.scl_slope);
+  rev(h.scl_inter);
+  rev(h.slice_end);
+  rev(h.cal_max);
+  rev(h.cal_min);
+  rev(h.slice_duration);
+  rev(h.toffset);
+  rev(h.glmax);
+  rev(h.glmin);
+  rev(h.qform_code);
+  rev(h.sform_code);
+  rev(h.quatern_b);
+  rev(h.quatern_c);
+  rev(h.quatern_d);
+  rev(h.qoffset_x);
+  rev(h.qoffset_y);
+  rev(h.qoffset_z);
+  for (auto& v : h.srow_x) rev(v);
+  for (auto& v : h.srow_y) rev(v);
+  for (auto& v : h.srow_z) rev(v);
+  return h;
+}
+
 // Header, the 4-byte extension flag (none), then the voxels; gzip'd whole for .nii.gz.
 inline void write_nifti_bytes(const std::string& path, const nifti_1_header& h, const void* data,
                               size_t n, bool gzip) {
