@@ -2,6 +2,8 @@
 // the array the test wrote (writers in test_formats.h, independent of the readers).
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
+
 #include <cmath>
 #include <filesystem>
 
@@ -611,4 +613,61 @@ TEST(Tiff, BadInputs) {
     std::filesystem::create_directories(d);
     expect_error([&] { open_volume(d, {}); }, d, {"no .tif"});
   }
+}
+
+// ---------------------------------------------------------------- streaming
+
+namespace {
+
+long max_rss_mib() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss / 1024;
+}
+
+// Reads the volume in 8-slice slabs into one reused buffer; the reader itself must not hold the
+// volume, so the peak grows by about a slab, far below the volume's size.
+void expect_streamed(const std::string& path, const RawOptions& raw, long volume_mib) {
+  auto r = open_volume(path, raw);
+  const auto& d = r->info().dims;
+  const int64_t slab = 8;
+  std::vector<unsigned char> buf(size_t(d[0] * d[1] * slab) * dtype_size(r->info().dtype));
+  long before = max_rss_mib();
+  uint64_t sum = 0;
+  for (int64_t z = 0; z < d[2]; z += slab) {
+    r->read_slices(z, std::min(slab, d[2] - z), buf.data());
+    sum += buf[buf.size() / 2];
+  }
+  EXPECT_EQ(sum, 0u);
+  long grew = max_rss_mib() - before;
+  EXPECT_LT(grew, volume_mib / 4) << "peak RSS grew by " << grew << " MiB reading " << volume_mib << " MiB";
+}
+
+}  // namespace
+
+TEST(Streaming, RawVolumeIsReadSlabBySlab) {
+  TempDir dir;
+  std::string p = dir / "big.raw";
+  write_file(p, "");
+  std::filesystem::resize_file(p, 512ull << 20);  // sparse: zeros without disk
+  RawOptions o;
+  o.dims = Dims3{1024, 1024, 256};
+  o.dtype = DType::U16;
+  expect_streamed(p, o, 512);
+}
+
+TEST(Streaming, GzipNiftiIsReadSlabBySlab) {
+  TempDir dir;
+  std::string p = dir / "big.nii.gz";
+  const Dims3 d{1024, 512, 256};  // 256 MiB of uint16 zeros, written through zlib in pieces
+  auto h = nifti_header(d, DT_UINT16, 16, {});
+  gzFile gz = gzopen(p.c_str(), "wb1");
+  ASSERT_TRUE(gz);
+  std::vector<unsigned char> head(352, 0);
+  std::memcpy(head.data(), &h, sizeof h);
+  gzwrite(gz, head.data(), unsigned(head.size()));
+  std::vector<unsigned char> zeros(1 << 20, 0);
+  for (int i = 0; i < 256; ++i) gzwrite(gz, zeros.data(), unsigned(zeros.size()));
+  gzclose(gz);
+  expect_streamed(p, {}, 256);
 }

@@ -44,8 +44,10 @@ inline bool little_endian_host() {
 }
 
 // Values spread over the whole type range (negatives for int16, fractions and sign for float),
-// drawn from a fixed seed so every run writes the same file.
-inline TestVolume make_volume(Dims3 dims, DType t, uint32_t seed = 1) {
+// drawn from a fixed seed so every run writes the same file. With `exact_means`, floats are
+// quarters in [-250, 250]: means of 2..8 children stay exact in float through several levels,
+// whatever the order of summation, so a pyramid can be compared bit for bit.
+inline TestVolume make_volume(Dims3 dims, DType t, uint32_t seed = 1, bool exact_means = false) {
   TestVolume v;
   v.dims = dims;
   v.dtype = t;
@@ -59,7 +61,8 @@ inline TestVolume make_volume(Dims3 dims, DType t, uint32_t seed = 1) {
       case DType::U16: { uint16_t x = uint16_t(r); std::memcpy(p, &x, 2); break; }
       case DType::I16: { int16_t x = int16_t(uint16_t(r)); std::memcpy(p, &x, 2); break; }
       case DType::F32: {
-        float x = (float(r % 2000001u) - 1000000.0f) / 64.0f;  // exact in float
+        float x = exact_means ? (float(r % 2001u) - 1000.0f) / 4.0f
+                              : (float(r % 2000001u) - 1000000.0f) / 64.0f;  // exact in float
         std::memcpy(p, &x, 4);
         break;
       }
