@@ -1,0 +1,200 @@
+#include "store/procedural.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+
+#include "core/error.h"
+
+namespace gridleap {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Power-8 Mandelbulb escape count without trigonometry (the polynomial form of the
+// spherical-coordinate iteration with y as the polar axis). The field spans [-1.2, 1.2]^3.
+constexpr int kBulbIterations = 10;
+constexpr double kBulbExtent = 1.2;
+
+inline uint8_t mandelbulb(double px, double py, double pz) {
+  double x = px, y = py, z = pz;
+  int it = 0;
+  for (; it < kBulbIterations; ++it) {
+    double x2 = x * x, y2 = y * y, z2 = z * z;
+    if (x2 + y2 + z2 > 4.0) break;
+    double x4 = x2 * x2, y4 = y2 * y2, z4 = z2 * z2;
+    double k3 = x2 + z2;
+    double k1 = x4 + y4 + z4 - 6.0 * y2 * z2 - 6.0 * x2 * y2 + 2.0 * z2 * x2;
+    double k4 = x2 - y2 + z2;
+    double nx, ny, nz;
+    if (k3 > 0) {
+      double k2 = 1.0 / std::sqrt(k3 * k3 * k3 * k3 * k3 * k3 * k3);
+      nx = 64.0 * x * y * z * (x2 - z2) * k4 * (x4 - 6.0 * x2 * z2 + z4) * k1 * k2;
+      ny = -16.0 * y2 * k3 * k4 * k4 + k1 * k1;
+      nz = -8.0 * y * k4 * (x4 * x4 - 28.0 * x4 * x2 * z2 + 70.0 * x4 * z4 - 28.0 * x2 * z2 * z4 + z4 * z4) *
+           k1 * k2;
+    } else {  // on the polar axis the azimuth is undefined; the power is r^8 along +y
+      nx = 0;
+      ny = k1 * k1;
+      nz = 0;
+    }
+    x = px + nx;
+    y = py + ny;
+    z = pz + nz;
+  }
+  return it >= kBulbIterations ? 255 : uint8_t(it * 255 / kBulbIterations);
+}
+
+// Marschner and Lobb (1994), fM = 6, alpha = 0.25, on [-1, 1]^3.
+inline float marschner_lobb(double x, double y, double z) {
+  constexpr double fM = 6, alpha = 0.25;
+  double r = std::sqrt(x * x + y * y);
+  double rho_r = std::cos(2 * kPi * fM * std::cos(kPi * r / 2));
+  return float((1 - std::sin(kPi * z / 2) + alpha * (1 + rho_r)) / (2 * (1 + alpha)));
+}
+
+enum class Field { Mandelbulb, MarschnerLobb };
+
+int64_t parse_int(const std::string& spec, const std::string& key, const std::string& v) {
+  int64_t out = 0;
+  auto [p, ec] = std::from_chars(v.data(), v.data() + v.size(), out);
+  if (ec != std::errc() || p != v.data() + v.size())
+    throw UsageError(spec + ": " + key + " '" + v + "' is not an integer");
+  return out;
+}
+
+class ProceduralSource : public BrickSource {
+ public:
+  explicit ProceduralSource(const std::string& spec) {
+    const std::string prefix = "procedural:";
+    GL_CHECK(spec.rfind(prefix, 0) == 0);
+    std::string rest = spec.substr(prefix.size());
+    std::string name = rest.substr(0, rest.find('?'));
+    std::string query = rest.find('?') == std::string::npos ? "" : rest.substr(rest.find('?') + 1);
+    if (name == "mandelbulb") {
+      field_ = Field::Mandelbulb;
+      info_.dtype = DType::U8;
+      info_.value_range = {0, 255};
+      info_.metadata = {{"field", "mandelbulb"}, {"power", 8}, {"iterations", kBulbIterations},
+                        {"extent", {-kBulbExtent, kBulbExtent}}};
+    } else if (name == "marschner-lobb") {
+      field_ = Field::MarschnerLobb;
+      info_.dtype = DType::F32;
+      info_.value_range = {0, 1};
+      info_.metadata = {{"field", "marschner-lobb"}, {"fM", 6}, {"alpha", 0.25}, {"extent", {-1, 1}}};
+    } else {
+      throw UsageError(spec + ": unknown procedural field '" + name +
+                       "' (expected mandelbulb or marschner-lobb)");
+    }
+    int64_t size = 256, brick = 64;
+    size_t pos = 0;
+    while (pos < query.size()) {
+      size_t amp = query.find('&', pos);
+      std::string kv = query.substr(pos, amp == std::string::npos ? std::string::npos : amp - pos);
+      pos = amp == std::string::npos ? query.size() : amp + 1;
+      if (kv.empty()) continue;
+      size_t eq = kv.find('=');
+      if (eq == std::string::npos) throw UsageError(spec + ": '" + kv + "' is not key=value");
+      std::string k = kv.substr(0, eq), v = kv.substr(eq + 1);
+      if (k == "size")
+        size = parse_int(spec, k, v);
+      else if (k == "brick")
+        brick = parse_int(spec, k, v);
+      else
+        throw UsageError(spec + ": unknown key '" + k + "' (expected size or brick)");
+    }
+    if (size < 1 || size > (int64_t(1) << 24)) throw UsageError(spec + ": size must be in 1..16777216");
+    if (brick < 16 || brick > 256 || (brick & (brick - 1)))
+      throw UsageError(spec + ": brick must be a power of two in 16..256");
+    info_.id = name;
+    info_.spec = spec;
+    info_.dims = {size, size, size};
+    info_.spacing = {1, 1, 1};
+    info_.levels = compute_levels(info_.dims, info_.spacing, brick);
+    info_.disk_brick = 0;
+    info_.ghost = 0;
+    info_.compression = "procedural";
+    info_.file_bytes = 0;
+  }
+
+  const SourceInfo& info() const override { return info_; }
+
+  void read_brick(int level, const Dims3& brick, int b, int g, void* out) override {
+    check_level(level);
+    if (b < 1 || b > 4096 || g < 0 || g > 16)
+      throw UsageError(info_.spec + ": render brick " + std::to_string(b) + " ghost " + std::to_string(g) +
+                       " out of range");
+    const Dims3& n = info_.levels[level].dims;
+    Dims3 gr = brick_grid(n, b);
+    for (int a = 0; a < 3; ++a)
+      if (brick[a] < 0 || brick[a] >= gr[a])
+        throw UsageError(info_.spec + ": render brick outside level " + std::to_string(level));
+    const int64_t len = b + 2 * g;
+    std::vector<double> c[3];
+    for (int a = 0; a < 3; ++a) {
+      c[a].resize(len);
+      for (int64_t i = 0; i < len; ++i)
+        c[a][i] = coord(std::clamp(brick[a] * b - g + i, int64_t(0), n[a] - 1), n[a]);
+    }
+    fill(c, {len, len, len}, out);
+  }
+
+  std::optional<std::array<double, 2>> brick_range(int, const Dims3&, int, int) override {
+    return std::nullopt;
+  }
+
+  void read_box(int level, const Dims3& lo, const Dims3& hi, void* out) override {
+    check_level(level);
+    const Dims3& n = info_.levels[level].dims;
+    for (int a = 0; a < 3; ++a)
+      if (lo[a] < 0 || hi[a] > n[a] || lo[a] >= hi[a])
+        throw UsageError(info_.spec + ": box is empty or outside level " + std::to_string(level));
+    std::vector<double> c[3];
+    Dims3 len;
+    for (int a = 0; a < 3; ++a) {
+      len[a] = hi[a] - lo[a];
+      c[a].resize(len[a]);
+      for (int64_t i = 0; i < len[a]; ++i) c[a][i] = coord(lo[a] + i, n[a]);
+    }
+    fill(c, len, out);
+  }
+
+ private:
+  void check_level(int level) const {
+    if (level < 0 || size_t(level) >= info_.levels.size())
+      throw UsageError(info_.spec + ": level " + std::to_string(level) + " out of range (" +
+                       std::to_string(info_.levels.size()) + " levels)");
+  }
+  // Field coordinate of voxel centre i of n: texture coordinate (i + 0.5) / n scaled to the extent.
+  double coord(int64_t i, int64_t n) const {
+    double u = (double(i) + 0.5) / double(n);
+    return field_ == Field::Mandelbulb ? (2 * u - 1) * kBulbExtent : 2 * u - 1;
+  }
+  void fill(const std::vector<double> (&c)[3], const Dims3& len, void* out) const {
+    size_t o = 0;
+    if (field_ == Field::Mandelbulb) {
+      auto* d = static_cast<uint8_t*>(out);
+      for (int64_t k = 0; k < len[2]; ++k)
+        for (int64_t j = 0; j < len[1]; ++j)
+          for (int64_t i = 0; i < len[0]; ++i) d[o++] = mandelbulb(c[0][i], c[1][j], c[2][k]);
+    } else {
+      auto* d = static_cast<float*>(out);
+      for (int64_t k = 0; k < len[2]; ++k)
+        for (int64_t j = 0; j < len[1]; ++j)
+          for (int64_t i = 0; i < len[0]; ++i) d[o++] = marschner_lobb(c[0][i], c[1][j], c[2][k]);
+    }
+  }
+
+  Field field_;
+  SourceInfo info_;
+};
+
+}  // namespace
+
+std::shared_ptr<BrickSource> open_procedural(const std::string& spec) {
+  return std::make_shared<ProceduralSource>(spec);
+}
+
+}  // namespace gridleap

@@ -1,0 +1,71 @@
+#pragma once
+// Reading a .glstore: the index, disk bricks (checksummed, decoded), and the store-backed
+// BrickSource that rebricks disk bricks of edge B into render bricks of edge b <= B.
+#include <atomic>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "store/brick_source.h"
+#include "store/host_cache.h"
+#include "store/store_format.h"
+
+namespace gridleap {
+
+class Store {
+ public:
+  // Throws Error naming the file on a missing, truncated or corrupt store.
+  explicit Store(const std::string& path);
+  ~Store();
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+
+  const std::string& path() const { return path_; }
+  const store::Header& header() const { return header_; }
+  uint64_t file_bytes() const { return file_bytes_; }
+  const std::vector<store::IndexEntry>& entries() const { return entries_; }
+  size_t entry_index(int level, const Dims3& pos) const;
+  const store::IndexEntry& entry(int level, const Dims3& pos) const {
+    return entries_[entry_index(level, pos)];
+  }
+  Dims3 grid(int level) const { return brick_grid(header_.levels[level].dims, header_.brick); }
+  // Voxels per axis of a stored disk brick: its extent plus the ghosts on both sides.
+  Dims3 stored_dims(int level, const Dims3& pos) const;
+  // Sum over all disk bricks of their stored voxels, and over all levels of their voxels.
+  uint64_t stored_voxels() const;
+  uint64_t level_voxels() const;
+  // The decoded voxels of a disk brick; Error on a checksum mismatch or undecodable bytes.
+  std::vector<uint8_t> read_brick(size_t index) const;
+  double io_ms() const { return io_ns_.load() / 1e6; }
+  double decompress_ms() const { return dec_ns_.load() / 1e6; }
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+  uint64_t file_bytes_ = 0;
+  store::Header header_;
+  std::vector<store::IndexEntry> entries_;
+  std::vector<size_t> level_first_;  // index of each level's first entry
+  mutable std::atomic<uint64_t> io_ns_{0}, dec_ns_{0};
+};
+
+class StoreSource : public BrickSource {
+ public:
+  StoreSource(const std::string& path, uint64_t cache_bytes);
+  const SourceInfo& info() const override { return info_; }
+  void read_brick(int level, const Dims3& brick, int b, int g, void* out) override;
+  std::optional<std::array<double, 2>> brick_range(int level, const Dims3& brick, int b,
+                                                   int g) override;
+  void read_box(int level, const Dims3& lo, const Dims3& hi, void* out) override;
+  CacheStats cache_stats() const override;
+  const Store& store() const { return store_; }
+
+ private:
+  HostCache::Value disk_brick(int level, const Dims3& pos);
+  void check_render_brick(int level, const Dims3& brick, int b, int g) const;
+  Store store_;
+  HostCache cache_;
+  SourceInfo info_;
+};
+
+}  // namespace gridleap

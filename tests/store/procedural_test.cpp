@@ -1,0 +1,140 @@
+#include <cmath>
+
+#include "store/brick_source.h"
+#include "store_test_util.h"
+
+using namespace gridleap;
+using namespace gltest;
+
+namespace {
+
+const double kPi = std::acos(-1.0);
+
+// Marschner-Lobb as the 1994 paper writes it: fM = 6, alpha = 1/4, on [-1, 1]^3.
+double ml(double x, double y, double z) {
+  double r = std::hypot(x, y);
+  return (1 - std::sin(kPi * z / 2) + 0.25 * (1 + std::cos(2 * kPi * 6 * std::cos(kPi * r / 2)))) / 2.5;
+}
+
+// The power-8 Mandelbulb in spherical coordinates (y the polar axis), escape radius 2,
+// 10 iterations, on [-1.2, 1.2]^3: 255 inside, else 255 * (iterations before escape) / 10.
+int bulb(double px, double py, double pz) {
+  double x = px, y = py, z = pz;
+  int it = 0;
+  for (; it < 10; ++it) {
+    double r = std::sqrt(x * x + y * y + z * z);
+    if (r * r > 4) break;
+    double theta = r > 0 ? 8 * std::acos(y / r) : 0, phi = 8 * std::atan2(x, z);
+    double r8 = std::pow(r, 8);
+    x = px + r8 * std::sin(theta) * std::sin(phi);
+    y = py + r8 * std::cos(theta);
+    z = pz + r8 * std::sin(theta) * std::cos(phi);
+  }
+  return it >= 10 ? 255 : it * 255 / 10;
+}
+
+double centre(int64_t i, int64_t n, double extent) { return ((i + 0.5) / double(n) * 2 - 1) * extent; }
+
+}  // namespace
+
+TEST(Procedural, MarschnerLobbEveryLevelSamplesTheFieldAtVoxelCentres) {
+  auto src = open_source("procedural:marschner-lobb?size=100");
+  const SourceInfo& info = src->info();
+  EXPECT_EQ(info.id, "marschner-lobb");
+  EXPECT_EQ(info.dtype, DType::F32);
+  EXPECT_EQ(info.dims, (Dims3{100, 100, 100}));
+  EXPECT_EQ(info.value_range, (std::array<double, 2>{0, 1}));
+  ASSERT_EQ(info.levels.size(), 2u);  // 100 -> 50 fits a 64 brick
+  EXPECT_EQ(info.levels[1].dims, (Dims3{50, 50, 50}));
+  for (size_t L = 0; L < info.levels.size(); ++L) {
+    Dims3 n = info.levels[L].dims;
+    std::vector<float> got(size_t(n[0] * n[1] * n[2]));
+    src->read_box(int(L), {0, 0, 0}, n, got.data());
+    size_t o = 0;
+    for (int64_t z = 0; z < n[2]; ++z)
+      for (int64_t y = 0; y < n[1]; ++y)
+        for (int64_t x = 0; x < n[0]; ++x, ++o)
+          ASSERT_NEAR(got[o], ml(centre(x, n[0], 1), centre(y, n[1], 1), centre(z, n[2], 1)), 1e-6)
+              << "level " << L << " voxel " << x << "," << y << "," << z;
+  }
+  EXPECT_FALSE(src->brick_range(0, {0, 0, 0}, 32, 1).has_value());
+}
+
+TEST(Procedural, MandelbulbMatchesTheSphericalFormula) {
+  auto src = open_source("procedural:mandelbulb?size=96&brick=32");
+  const SourceInfo& info = src->info();
+  EXPECT_EQ(info.id, "mandelbulb");
+  EXPECT_EQ(info.dtype, DType::U8);
+  EXPECT_EQ(info.value_range, (std::array<double, 2>{0, 255}));
+  ASSERT_EQ(info.levels.size(), 3u);  // 96, 48, 24
+  size_t total = 0, differ = 0, inside = 0;
+  for (size_t L = 0; L < info.levels.size(); ++L) {
+    Dims3 n = info.levels[L].dims;
+    std::vector<uint8_t> got(size_t(n[0] * n[1] * n[2]));
+    src->read_box(int(L), {0, 0, 0}, n, got.data());
+    size_t o = 0;
+    for (int64_t z = 0; z < n[2]; ++z)
+      for (int64_t y = 0; y < n[1]; ++y)
+        for (int64_t x = 0; x < n[0]; ++x, ++o) {
+          int e = bulb(centre(x, n[0], 1.2), centre(y, n[1], 1.2), centre(z, n[2], 1.2));
+          ++total;
+          differ += got[o] != e;
+          inside += got[o] == 255;
+        }
+  }
+  // Rounding differs between the two forms only where an orbit grazes the escape radius.
+  EXPECT_LT(double(differ) / total, 0.002) << differ << " of " << total;
+  EXPECT_GT(double(inside) / total, 0.05);  // the bulb fills a good part of the box
+  EXPECT_LT(double(inside) / total, 0.6);
+}
+
+TEST(Procedural, RenderBricksAreClampedBoxes) {
+  for (const char* spec : {"procedural:mandelbulb?size=80", "procedural:marschner-lobb?size=70"}) {
+    auto src = open_source(spec);
+    const SourceInfo& info = src->info();
+    size_t vs = dtype_size(info.dtype);
+    Dims3 n = info.levels[0].dims;
+    std::vector<uint8_t> all(size_t(n[0] * n[1] * n[2]) * vs);
+    src->read_box(0, {0, 0, 0}, n, all.data());
+    const int b = 32, g = 2, len = b + 2 * g;
+    std::vector<uint8_t> got(size_t(len * len * len) * vs);
+    Dims3 grid = brick_grid(n, b);
+    for (int64_t bz = 0; bz < grid[2]; ++bz)
+      for (int64_t by = 0; by < grid[1]; ++by)
+        for (int64_t bx = 0; bx < grid[0]; ++bx) {
+          src->read_brick(0, {bx, by, bz}, b, g, got.data());
+          size_t o = 0;
+          for (int64_t k = 0; k < len; ++k)
+            for (int64_t j = 0; j < len; ++j)
+              for (int64_t i = 0; i < len; ++i, ++o) {
+                int64_t x = std::clamp(bx * b - g + i, int64_t(0), n[0] - 1);
+                int64_t y = std::clamp(by * b - g + j, int64_t(0), n[1] - 1);
+                int64_t z = std::clamp(bz * b - g + k, int64_t(0), n[2] - 1);
+                ASSERT_EQ(0, std::memcmp(&got[o * vs], &all[size_t((z * n[1] + y) * n[0] + x) * vs], vs));
+              }
+        }
+  }
+}
+
+TEST(Procedural, HugeSizesNeedNoStorage) {
+  auto src = open_source("procedural:mandelbulb?size=16384");
+  const SourceInfo& info = src->info();
+  EXPECT_EQ(info.dims, (Dims3{16384, 16384, 16384}));
+  EXPECT_EQ(info.levels.size(), 9u);  // 16384 ... 64
+  EXPECT_EQ(info.levels.back().dims, (Dims3{64, 64, 64}));
+  std::vector<uint8_t> buf(34 * 34 * 34);
+  src->read_brick(0, {256, 256, 256}, 32, 1, buf.data());  // the centre: inside the bulb
+  EXPECT_EQ(buf[size_t((17 * 34 + 17) * 34 + 17)], 255);
+}
+
+TEST(Procedural, MalformedSpecsAreUsageErrors) {
+  EXPECT_THROW(open_source("procedural:julia?size=10"), UsageError);
+  EXPECT_THROW(open_source("procedural:mandelbulb?size=abc"), UsageError);
+  EXPECT_THROW(open_source("procedural:mandelbulb?size=0"), UsageError);
+  EXPECT_THROW(open_source("procedural:mandelbulb?colour=red"), UsageError);
+  EXPECT_THROW(open_source("procedural:mandelbulb?brick=24"), UsageError);
+  auto src = open_source("procedural:marschner-lobb?size=40");
+  std::vector<float> buf(10);
+  EXPECT_THROW(src->read_box(0, {0, 0, 0}, {41, 1, 1}, buf.data()), UsageError);
+  EXPECT_THROW(src->read_box(2, {0, 0, 0}, {1, 1, 1}, buf.data()), UsageError);
+}
