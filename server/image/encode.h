@@ -32,5 +32,7 @@ void write_file_atomic(const std::string& path, const std::vector<uint8_t>& byte
 std::vector<uint8_t> decode_png_rgb8(const std::vector<uint8_t>& bytes, int* w, int* h);
 std::vector<uint8_t> decode_jpeg_rgb8(const std::vector<uint8_t>& bytes, int* w, int* h);
 ImageRGBA decode_exr_rgba(const std::vector<uint8_t>& bytes);
+// Every channel other than R, G, B, A as a float layer, and every string attribute.
+ExrExtras decode_exr_extras(const std::vector<uint8_t>& bytes);
 
 }  // namespace gridleap
