@@ -1,0 +1,255 @@
+"""Python client of the gridleap render server.
+
+``Client(url, token=None)`` lists datasets, renders single converged frames to numpy arrays, and
+opens progressive streams (``Client.stream``) whose frames arrive as numpy arrays with their
+metadata.
+"""
+import io
+import json
+import time
+import urllib.error
+import urllib.parse
+import urllib.request
+from dataclasses import dataclass, field
+
+import numpy as np
+import websocket
+from PIL import Image
+
+from .frame import FLAG_CONVERGED, FLAG_MOVING, FrameError, FrameHeader, decode_frame
+
+__all__ = ["Client", "Stream", "Frame", "ServerError", "FrameError", "FrameHeader", "decode_frame"]
+__version__ = "0.1.0"
+
+
+class ServerError(RuntimeError):
+    """An HTTP error answer or a stream ``error`` message: ``status`` / ``code`` and the reason."""
+
+    def __init__(self, message, status=None, code=None):
+        super().__init__(message)
+        self.status = status
+        self.code = code
+
+
+def _decode_image(payload):
+    with Image.open(io.BytesIO(payload)) as im:
+        return np.asarray(im.convert("RGB"))
+
+
+@dataclass
+class Frame:
+    """One streamed picture: ``image`` is height x width x 3 uint8 (RGB, row 0 at the top)."""
+
+    image: np.ndarray
+    header: FrameHeader
+    stats: dict = field(default_factory=dict)
+
+    seq = property(lambda self: self.header.seq)
+    input = property(lambda self: self.header.input)
+    pass_ = property(lambda self: self.header.pass_)
+    converged = property(lambda self: self.header.converged)
+    moving = property(lambda self: self.header.moving)
+    width = property(lambda self: self.header.width)
+    height = property(lambda self: self.header.height)
+    codec = property(lambda self: self.header.codec)
+    server_time_us = property(lambda self: self.header.server_time_us)
+
+
+class Client:
+    def __init__(self, url="http://127.0.0.1:8080", token=None, timeout=120):
+        self.url = url.rstrip("/")
+        self.token = token
+        self.timeout = timeout
+        self.last_stats = None
+
+    def _headers(self, extra=None):
+        h = {"Authorization": f"Bearer {self.token}"} if self.token else {}
+        h.update(extra or {})
+        return h
+
+    def _request(self, method, path, body=None):
+        data = None if body is None else json.dumps(body).encode()
+        headers = self._headers({"Content-Type": "application/json"} if data is not None else None)
+        req = urllib.request.Request(self.url + path, data=data, method=method, headers=headers)
+        try:
+            with urllib.request.urlopen(req, timeout=self.timeout) as r:
+                return r.read(), dict(r.headers)
+        except urllib.error.HTTPError as e:
+            text = e.read().decode(errors="replace")
+            try:
+                err = json.loads(text)["error"]
+                raise ServerError(f"HTTP {e.code}: {err['message']}", e.code, err.get("code")) from None
+            except (ValueError, KeyError, TypeError):
+                raise ServerError(f"HTTP {e.code}: {text}", e.code) from None
+
+    def _json(self, path):
+        body, _ = self._request("GET", path)
+        return json.loads(body)
+
+    def datasets(self):
+        """The catalog: one dict per dataset (id, dims, dtype, spacing, levels, value_range)."""
+        return self._json("/api/v1/datasets")
+
+    def dataset(self, dataset_id):
+        return self._json(f"/api/v1/datasets/{urllib.parse.quote(dataset_id)}")
+
+    def histogram(self, dataset_id, bins=256):
+        return self._json(f"/api/v1/datasets/{urllib.parse.quote(dataset_id)}/histogram?bins={int(bins)}")
+
+    def render_bytes(self, dataset, camera=None, tf=None, size=(512, 512), format="png", quality=90,
+                     full_res=False, shading=False, **params):
+        """POST /api/v1/render: (encoded image bytes, stats dict)."""
+        body = {"dataset": dataset, "width": int(size[0]), "height": int(size[1]), "format": format,
+                "quality": int(quality), "full_res": bool(full_res), "shading": bool(shading), **params}
+        if camera is not None:
+            body["camera"] = camera
+        if tf is not None:
+            body["tf"] = tf
+        data, headers = self._request("POST", "/api/v1/render", body)
+        stats = json.loads(headers.get("X-Gridleap-Stats", "{}"))
+        self.last_stats = stats
+        return data, stats
+
+    def render(self, dataset, camera=None, tf=None, size=(512, 512), format="png", **kw):
+        """One converged frame as a numpy array: height x width x 3 uint8 for png and jpeg.
+        For exr use render_bytes (no EXR decoder is assumed on the client)."""
+        if format == "exr":
+            raise ValueError("render(format='exr'): use render_bytes and an EXR reader")
+        data, _ = self.render_bytes(dataset, camera=camera, tf=tf, size=size, format=format, **kw)
+        return _decode_image(data)
+
+    def stream(self, dataset, size=(256, 256), dpr=1.0, **options):
+        """A progressive stream on a dataset; options as the ``options`` message takes them
+        (shading, quality={'moving': q, 'still': q}, still_format, moving_scale, settle_ms)."""
+        return Stream(self, dataset, size, dpr, options)
+
+
+class Stream:
+    """A WebSocket stream session. Iterating yields Frames (acknowledged on receipt)."""
+
+    def __init__(self, client, dataset, size, dpr, options):
+        ws_url = "ws" + client.url[len("http"):] + "/api/v1/stream"
+        self._ws = websocket.create_connection(ws_url, timeout=client.timeout)
+        self.timeout = client.timeout
+        self._next_id = 1
+        self.errors = []
+        self.welcome = None
+        self.dataset = None
+        self._back = []  # messages read ahead (looking for a frame's stats)
+        hello = {"type": "hello", "protocol": 1, "client": "gridleap-python"}
+        if client.token:
+            hello["token"] = client.token
+        self._send(hello)
+        self.welcome = self._expect("welcome")
+        self.set_viewport(size[0], size[1], dpr)
+        if options:
+            self.set_options(**options)
+        self.opened = self.open(dataset)
+
+    def _send(self, m):
+        self._ws.send(json.dumps(m))
+
+    def _id(self):
+        i = self._next_id
+        self._next_id += 1
+        return i
+
+    def _recv(self, timeout):
+        if self._back:
+            return self._back.pop(0)
+        self._ws.settimeout(timeout)
+        try:
+            op, data = self._ws.recv_data()
+        except websocket.WebSocketTimeoutException:
+            raise TimeoutError("no message from the server within %.1f s" % timeout) from None
+        if op == websocket.ABNF.OPCODE_BINARY:
+            head, payload = decode_frame(data)
+            self._send({"type": "ack", "seq": head.seq})
+            return Frame(_decode_image(payload), head)
+        if op == websocket.ABNF.OPCODE_CLOSE:
+            raise ConnectionError("the server closed the stream")
+        return json.loads(data.decode())
+
+    def _expect(self, mtype):
+        deadline = time.monotonic() + self.timeout
+        while True:
+            m = self._recv(max(0.01, deadline - time.monotonic()))
+            if isinstance(m, dict) and m.get("type") == "error":
+                self.errors.append(m)
+                raise ServerError(f"{m['code']}: {m['message']}", code=m["code"])
+            if isinstance(m, dict) and m.get("type") == mtype:
+                return m
+
+    def open(self, dataset):
+        self._send({"type": "open", "dataset": dataset, "id": self._id()})
+        self.dataset = self._expect("opened")["dataset"]
+        return self.dataset
+
+    def set_camera(self, camera, moving=False):
+        """A new view (the rendering model's camera JSON). Returns the update's id, which the
+        frames showing it carry as ``input``."""
+        i = self._id()
+        self._send({"type": "camera", "camera": camera, "id": i, "moving": bool(moving)})
+        return i
+
+    def set_tf(self, tf):
+        i = self._id()
+        self._send({"type": "tf", "tf": tf, "id": i})
+        return i
+
+    def set_viewport(self, width, height, dpr=1.0):
+        i = self._id()
+        self._send({"type": "viewport", "width": int(width), "height": int(height), "dpr": float(dpr), "id": i})
+        return i
+
+    def set_options(self, **options):
+        i = self._id()
+        self._send({"type": "options", **options, "id": i})
+        return i
+
+    def next_frame(self, timeout=None):
+        """The next frame, with its stats; raises ServerError on an error message."""
+        deadline = time.monotonic() + (timeout or self.timeout)
+        while True:
+            m = self._recv(max(0.01, deadline - time.monotonic()))
+            if isinstance(m, Frame):
+                m.stats = self._stats_for(m, deadline)
+                return m
+            if m.get("type") == "error":
+                self.errors.append(m)
+                raise ServerError(f"{m['code']}: {m['message']}", code=m["code"])
+
+    def _stats_for(self, frame, deadline):
+        # The server sends each frame's stats right after it.
+        try:
+            m = self._recv(max(0.01, min(5.0, deadline - time.monotonic())))
+        except TimeoutError:
+            return {}
+        if isinstance(m, dict) and m.get("type") == "stats" and m.get("seq") == frame.seq:
+            return m
+        self._back.append(m)  # not its stats (they were dropped): keep it for the next read
+        return {}
+
+    def wait_converged(self, input=None, timeout=None):
+        """Frames until the converged still (of update ``input`` if given)."""
+        deadline = time.monotonic() + (timeout or self.timeout)
+        while True:
+            f = self.next_frame(max(0.01, deadline - time.monotonic()))
+            if f.converged and (input is None or f.input == input):
+                return f
+
+    def __iter__(self):
+        while True:
+            yield self.next_frame()
+
+    def close(self):
+        try:
+            self._ws.close()
+        except Exception:
+            pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
