@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Installs the Python client and what its tests need, only what is missing, into a virtual
+# environment (default build/venv-python; GRIDLEAP_PYENV overrides). Prints nothing else.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+venv=${GRIDLEAP_PYENV:-$root/build/venv-python}
+py=${PYTHON:-python3}
+if [ ! -x "$venv/bin/python" ]; then
+  echo "deploy/install-python.sh: creating $venv" >&2
+  "$py" -m venv "$venv"
+fi
+if ! "$venv/bin/python" -c "import numpy, pytest, websocket, PIL, gridleap" >/dev/null 2>&1; then
+  echo "deploy/install-python.sh: pip install client/python[test]" >&2
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -e "$root/client/python[test]"
+fi

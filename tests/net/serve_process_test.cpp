@@ -1,0 +1,235 @@
+// `gridleap serve` as a process (SIGTERM drains and exits within 5 s, refusals at start), and a
+// store whose bricks are corrupt: the frame fails with an error, the server goes on.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <thread>
+
+#include "client.h"
+#include "store/importer.h"
+#include "store/store_format.h"
+
+using namespace gridleap;
+using namespace gridleap::test;
+using namespace std::chrono_literals;
+
+namespace {
+
+struct Child {
+  pid_t pid = -1;
+  int out = -1, err = -1;
+  ~Child() {
+    if (pid > 0) {
+      kill(pid, SIGKILL);
+      waitpid(pid, nullptr, 0);
+    }
+    if (out >= 0) close(out);
+    if (err >= 0) close(err);
+  }
+};
+
+void spawn(Child& c, const std::vector<std::string>& args) {
+  int o[2], e[2];
+  ASSERT_EQ(pipe(o), 0);
+  ASSERT_EQ(pipe(e), 0);
+  c.pid = fork();
+  ASSERT_GE(c.pid, 0);
+  if (c.pid == 0) {
+    dup2(o[1], 1);
+    dup2(e[1], 2);
+    close(o[0]);
+    close(e[0]);
+    std::vector<char*> argv;
+    std::string bin = GRIDLEAP_BIN;
+    argv.push_back(bin.data());
+    std::vector<std::string> copy = args;
+    for (auto& a : copy) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    setenv("ASAN_OPTIONS", "detect_leaks=0", 1);
+    execv(bin.c_str(), argv.data());
+    _exit(127);
+  }
+  close(o[1]);
+  close(e[1]);
+  c.out = o[0];
+  c.err = e[0];
+}
+
+std::string read_line(int fd, std::chrono::seconds timeout) {
+  std::string s;
+  auto end = std::chrono::steady_clock::now() + timeout;
+  char ch;
+  while (std::chrono::steady_clock::now() < end) {
+    fd_set set;
+    FD_ZERO(&set);
+    FD_SET(fd, &set);
+    timeval tv{0, 100000};
+    if (select(fd + 1, &set, nullptr, nullptr, &tv) <= 0) continue;
+    if (read(fd, &ch, 1) != 1) break;
+    if (ch == '\n') return s;
+    s += ch;
+  }
+  return s;
+}
+
+std::string read_all(int fd) {
+  std::string s;
+  char buf[4096];
+  ssize_t n;
+  while ((n = read(fd, buf, sizeof buf)) > 0) s.append(buf, size_t(n));
+  return s;
+}
+
+int wait_exit(pid_t pid, std::chrono::milliseconds timeout, bool* exited) {
+  auto end = std::chrono::steady_clock::now() + timeout;
+  int status = 0;
+  while (std::chrono::steady_clock::now() < end) {
+    if (waitpid(pid, &status, WNOHANG) == pid) {
+      *exited = true;
+      return status;
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+  *exited = false;
+  return 0;
+}
+
+std::vector<std::string> serve_args() {
+  return {"serve", "--listen", "127.0.0.1:0", "--engine", "reference", "--threads", "2", "--pool-mb", "64",
+          "--procedural", "procedural:marschner-lobb?size=32", "--procedural", "procedural:mandelbulb?size=48"};
+}
+
+}  // namespace
+
+TEST(ServeProcess, SigtermDrainsWithinFiveSeconds) {
+  Child c;
+  spawn(c, serve_args());
+  std::string line = read_line(c.out, 60s);
+  ASSERT_NE(line.find("listening on http://127.0.0.1:"), std::string::npos) << line;
+  uint16_t port = uint16_t(std::stoi(line.substr(line.rfind(':') + 1)));
+  EXPECT_EQ(http_get(port, "/readyz").status, 200);
+  StreamClient s(port);
+  s.start("mandelbulb", 96, 96);
+  s.read_until([](const Message& m) { return m.binary; });
+  auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(kill(c.pid, SIGTERM), 0);
+  bool exited = false;
+  int status = wait_exit(c.pid, 5s, &exited);
+  double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(exited) << "still running 5 s after SIGTERM";
+  c.pid = -1;
+  EXPECT_TRUE(WIFEXITED(status)) << status;
+  EXPECT_EQ(WEXITSTATUS(status), 0) << read_all(c.err);
+  EXPECT_LT(secs, 5.0);
+  // The stream was told, then closed.
+  bool told = false;
+  try {
+    for (;;) {
+      auto m = s.read(3s);
+      if (!m) break;
+      if (m->type() == "error" && m->j["code"] == "shutting_down") told = true;
+    }
+  } catch (const std::exception&) {
+  }
+  EXPECT_TRUE(told);
+}
+
+TEST(ServeProcess, RefusesNonLoopbackWithoutToken) {
+  Child c;
+  auto args = serve_args();
+  args[2] = "0.0.0.0:0";
+  spawn(c, args);
+  bool exited = false;
+  int status = wait_exit(c.pid, 30s, &exited);
+  ASSERT_TRUE(exited);
+  c.pid = -1;
+  EXPECT_EQ(WEXITSTATUS(status), 2);
+  std::string err = read_all(c.err);
+  EXPECT_NE(err.find("--token"), std::string::npos) << err;
+  EXPECT_EQ(err.find('\n'), err.size() - 1) << "not one line: " << err;
+}
+
+TEST(ServeProcess, RefusesAMissingDataFolder) {
+  Child c;
+  auto args = serve_args();
+  args.push_back("--data");
+  args.push_back("/nonexistent/gridleap");
+  spawn(c, args);
+  bool exited = false;
+  int status = wait_exit(c.pid, 30s, &exited);
+  ASSERT_TRUE(exited);
+  c.pid = -1;
+  EXPECT_EQ(WEXITSTATUS(status), 2);
+  EXPECT_NE(read_all(c.err).find("--data"), std::string::npos);
+}
+
+TEST(CorruptStore, FrameFailsServerGoesOn) {
+  auto dir = temp_dir("corrupt");
+  // A 40^3 ramp, imported with small bricks.
+  const int n = 40;
+  std::vector<uint8_t> vox(size_t(n) * n * n);
+  for (size_t i = 0; i < vox.size(); ++i) vox[i] = uint8_t((i * 7) % 251);
+  std::string raw = (dir / "ramp.raw").string();
+  {
+    std::ofstream f(raw, std::ios::binary);
+    f.write(reinterpret_cast<const char*>(vox.data()), std::streamsize(vox.size()));
+  }
+  RawOptions ro;
+  ro.dims = Dims3{n, n, n};
+  ro.dtype = DType::U8;
+  ImportOptions io;
+  io.brick = 16;
+  io.progress = false;
+  std::string good = (dir / "good.glstore").string(), bad = (dir / "bad.glstore").string();
+  import_volume(raw, ro, io, good);
+  std::filesystem::copy_file(good, bad);
+  std::filesystem::remove(raw);
+  {
+    // Overwrite the compressed bytes of every brick (the index and its CRC stay intact).
+    std::fstream f(bad, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekg(0, std::ios::end);
+    auto size = uint64_t(f.tellg());
+    uint8_t foot[store::kFooterBytes];
+    f.seekg(std::streamoff(size - store::kFooterBytes));
+    f.read(reinterpret_cast<char*>(foot), sizeof foot);
+    store::Footer ft;
+    ASSERT_TRUE(store::decode_footer(foot, ft));
+    for (uint64_t i = 0; i < ft.entries; ++i) {
+      uint8_t e[store::kEntryBytes];
+      f.seekg(std::streamoff(ft.index_offset + i * store::kEntryBytes));
+      f.read(reinterpret_cast<char*>(e), sizeof e);
+      store::IndexEntry ent = store::decode_entry(e);
+      std::vector<char> junk(ent.csize, char(0x5A));
+      f.seekp(std::streamoff(ent.offset));
+      f.write(junk.data(), std::streamsize(junk.size()));
+    }
+  }
+  auto cfg = test_config();
+  cfg.data_dir = dir.string();
+  net::Server server(cfg);
+  server.start();
+  uint16_t port = server.port();
+  auto list = http_get(port, "/api/v1/datasets").parse();
+  std::set<std::string> ids;
+  for (auto& d : list) ids.insert(d["id"]);
+  EXPECT_TRUE(ids.count("good") && ids.count("bad")) << list.dump();
+  // HTTP: the good store renders, the bad one answers 500 with the reason.
+  EXPECT_EQ(http_request(port, http::verb::post, "/api/v1/render", R"({"dataset":"good","width":24,"height":24})").status,
+            200);
+  auto r = http_request(port, http::verb::post, "/api/v1/render", R"({"dataset":"bad","width":24,"height":24})");
+  EXPECT_EQ(r.status, 500) << r.body;
+  EXPECT_NE(r.body.find("render_failed"), std::string::npos) << r.body;
+  // Stream: an error message, then the session goes on with another dataset.
+  StreamClient s(port);
+  s.start("bad", 24, 24);
+  auto e = s.expect_error("render_failed");
+  EXPECT_NE(e.j["message"].get<std::string>().find("bad"), std::string::npos) << e.j.dump();
+  s.send({{"type", "open"}, {"dataset", "good"}, {"id", 9}});
+  s.converged_frame(9);
+  EXPECT_EQ(http_get(port, "/livez").status, 200);
+  server.stop();
+  std::filesystem::remove_all(dir);
+}
