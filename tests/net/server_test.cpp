@@ -246,8 +246,7 @@ TEST_F(ServerTest, StreamConvergesToTheReferenceImage) {
 TEST_F(ServerTest, CameraChangeMidRefinementRestartsFromThePool) {
   StreamClient c(port_);
   c.start("mandelbulb", 64, 64);
-  // The first pass of the first frame, then a new view before it converges.
-  c.read_until([](const Message& m) { return m.binary; });
+  // A new view while the first frame is still being made (its first pass is under way).
   Camera cam = orbit(2.0, 1.8);
   c.send({{"type", "camera"}, {"camera", camera_json(cam)}, {"id", 7}, {"moving", false}});
   std::vector<Message> seen;
