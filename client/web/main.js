@@ -103,6 +103,7 @@ function onText(m) {
       break;
     case "stats":
       state.stats = m;
+      drawOverlay();
       break;
     case "error":
       state.errors.push(m);

@@ -168,7 +168,7 @@ TEST(ServeProcess, RefusesAMissingDataFolder) {
 
 TEST(CorruptStore, FrameFailsServerGoesOn) {
   auto dir = temp_dir("corrupt");
-  // A 40^3 ramp, imported with small bricks.
+  // A 40^3 ramp, imported with 32^3 disk bricks.
   const int n = 40;
   std::vector<uint8_t> vox(size_t(n) * n * n);
   for (size_t i = 0; i < vox.size(); ++i) vox[i] = uint8_t((i * 7) % 251);
@@ -181,7 +181,7 @@ TEST(CorruptStore, FrameFailsServerGoesOn) {
   ro.dims = Dims3{n, n, n};
   ro.dtype = DType::U8;
   ImportOptions io;
-  io.brick = 16;
+  io.brick = 32;
   io.progress = false;
   std::string good = (dir / "good.glstore").string(), bad = (dir / "bad.glstore").string();
   import_volume(raw, ro, io, good);

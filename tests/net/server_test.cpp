@@ -197,7 +197,8 @@ TEST_F(ServerTest, RenderRejectsBadRequestsWithReasons) {
   expect(R"({"dataset": "../../etc/passwd"})", 400, "dataset");
   expect(R"({"dataset": "marschner-lobb", "camera": {"eye": [0,0,0]}})", 400, "coincide");
   expect(R"({"dataset": "marschner-lobb", "camera": {"eye": [0,0,2], "up": [0,0,0]}})", 400, "up");
-  expect(R"({"dataset": "marschner-lobb", "camera": {"eye": [0,0,1e999]}})", 400, "finite");
+  // JSON has no infinities or NaN: an overflowing number is malformed JSON.
+  expect(R"({"dataset": "marschner-lobb", "camera": {"eye": [0,0,1e999]}})", 400, "overflow");
   expect(R"({"dataset": "marschner-lobb", "camera": {"eye": [0,0,NaN]}})", 400, "malformed_json");
   expect(R"({"dataset": "marschner-lobb", "tf": {"colors": [[1,0,0,0],[0,1,1,1]], "opacity": [[0,0],[1,1]]}})", 400,
          "sorted");
@@ -334,7 +335,7 @@ TEST_F(ServerTest, BadStreamInputGetsErrorsAndTheSessionGoesOn) {
   c.send({{"type", "camera"}, {"camera", {{"eye", {0, 0, 2}}, {"up", {0, 0, 1}}}}});
   c.expect_error("bad_camera");
   c.send_text(R"({"type":"camera","camera":{"eye":[0,0,1e999]}})");
-  c.expect_error("bad_camera");
+  c.expect_error("malformed_json");
   c.send_text(R"({"type":"camera","camera":{"eye":[0,0,NaN]}})");
   c.expect_error("malformed_json");
   c.send({{"type", "tf"}, {"tf", {{"colors", {{0.5, 0, 0, 0}, {0.2, 1, 1, 1}}}, {"opacity", {{0, 0}, {1, 1}}}}}});
