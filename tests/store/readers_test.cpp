@@ -237,6 +237,9 @@ TEST(Nrrd, BadInputs) {
     std::string p = dir / "garbage.nrrd";
     write_file(p, "NRRD0004\ntype: ushort\ndimension: 3\nsizes: 6 5\nencoding: raw\n\nxxxx");
     expect_error([&] { open_volume(p, {}); }, p);
+    std::string t = dir / "cuthead.nrrd";  // ends inside the header
+    write_file(t, "NRRD0004\ntype: ushort\ndimension: 3\nsizes: 6 5 4\nendi");
+    expect_error([&] { open_volume(t, {}); }, t, {"header"});
     std::string q = dir / "notnrrd.nrrd";
     write_file(q, "hello world\n");
     expect_error([&] { open_volume(q, {}); }, q);
