@@ -1,0 +1,51 @@
+// gridleap info STORE|procedural:...: the dataset's description as JSON.
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "cli/command.h"
+#include "store/brick_source.h"
+#include "store/store.h"
+
+namespace {
+using namespace gridleap;
+
+nlohmann::json info_json(BrickSource& src) {
+  const SourceInfo& i = src.info();
+  nlohmann::json j;
+  j["id"] = i.id;
+  j["source"] = i.spec;
+  j["dims"] = i.dims;
+  j["dtype"] = dtype_name(i.dtype);
+  j["spacing"] = i.spacing;
+  // Procedural sources have no disk bricks; their level bricks are counted at 64.
+  int64_t B = i.disk_brick > 0 ? i.disk_brick : 64;
+  j["brick"] = i.disk_brick;
+  j["ghost"] = i.ghost;
+  j["compression"] = i.compression;
+  j["value_range"] = i.value_range;
+  nlohmann::json lv = nlohmann::json::array();
+  for (auto& l : i.levels) lv.push_back({{"dims", l.dims}, {"bricks", brick_count(l.dims, B)}});
+  j["levels"] = lv;
+  j["file_size"] = i.file_bytes;
+  double overhead = 0;
+  if (auto* s = dynamic_cast<StoreSource*>(&src))
+    overhead = 100.0 * (double(s->store().stored_voxels()) / double(s->store().level_voxels()) - 1.0);
+  j["ghost_overhead_percent"] = overhead;
+  j["metadata"] = i.metadata;
+  return j;
+}
+
+gridleap::cli::Register reg("info", 20, [](CLI::App& app, gridleap::cli::Runner& run) {
+  auto* sub = app.add_subcommand("info", "Describe a store or a procedural source as JSON");
+  auto spec = std::make_shared<std::string>();
+  sub->add_option("source", *spec, "STORE.glstore or procedural:NAME?size=N")->required();
+  run = [spec] {
+    auto src = open_source(*spec, 16ull << 20);
+    std::printf("%s\n", info_json(*src).dump(2).c_str());
+    return 0;
+  };
+  return sub;
+});
+
+}  // namespace
