@@ -1,0 +1,75 @@
+#include "render/frame_renderer.h"
+
+#include <algorithm>
+
+namespace gridleap {
+
+nlohmann::json PassStats::to_json() const {
+  return {
+      {"raycast_ms", raycast_ms},
+      {"readback_ms", readback_ms},
+      {"io_ms", io_ms},
+      {"decompress_ms", decompress_ms},
+      {"upload_ms", upload_ms},
+      {"classify_ms", classify_ms},
+      {"total_ms", total_ms},
+      {"bricks_requested", bricks_requested},
+      {"requests_dropped", requests_dropped},
+      {"bricks_loaded", bricks_loaded},
+      {"bricks_evicted", bricks_evicted},
+      {"working_set_bricks", working_set_bricks},
+      {"working_set_bytes", working_set_bytes},
+      {"cache_hits", cache_hits},
+      {"cache_misses", cache_misses},
+      {"rays_finished", rays_finished},
+      {"samples", samples},
+  };
+}
+
+void PassStats::accumulate(const PassStats& o) {
+  raycast_ms += o.raycast_ms;
+  readback_ms += o.readback_ms;
+  io_ms += o.io_ms;
+  decompress_ms += o.decompress_ms;
+  upload_ms += o.upload_ms;
+  classify_ms += o.classify_ms;
+  total_ms += o.total_ms;
+  bricks_requested += o.bricks_requested;
+  requests_dropped += o.requests_dropped;
+  bricks_loaded += o.bricks_loaded;
+  bricks_evicted += o.bricks_evicted;
+  // The working set is a size, not a flow: the frame's is the largest any pass had.
+  working_set_bricks = std::max(working_set_bricks, o.working_set_bricks);
+  working_set_bytes = std::max(working_set_bytes, o.working_set_bytes);
+  cache_hits += o.cache_hits;
+  cache_misses += o.cache_misses;
+  rays_finished += o.rays_finished;
+  samples += o.samples;
+}
+
+nlohmann::json FrameStats::to_json() const {
+  nlohmann::json pp = nlohmann::json::array();
+  for (const auto& p : per_pass) pp.push_back(p.to_json());
+  return {{"converged", converged}, {"passes", passes}, {"total", total.to_json()},
+          {"per_pass", std::move(pp)}};
+}
+
+FrameStats render_frame(FrameRenderer& r, const Camera& cam, const TransferFunction& tf,
+                        const FrameParams& p) {
+  FrameStats fs;
+  r.begin_frame(cam, tf, p);
+  while (fs.passes < p.max_passes) {
+    PassStats ps;
+    bool done = r.pass(&ps);
+    ++fs.passes;
+    fs.total.accumulate(ps);
+    fs.per_pass.push_back(ps);
+    if (done) {
+      fs.converged = true;
+      break;
+    }
+  }
+  return fs;
+}
+
+}  // namespace gridleap

@@ -1,0 +1,422 @@
+#include "render/reference_renderer.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <future>
+#include <limits>
+#include <list>
+#include <mutex>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "core/error.h"
+#include "core/thread_pool.h"
+#include "core/volume.h"
+
+namespace gridleap {
+namespace {
+
+// Two ghost voxels: a trilinear sample at c needs floor(c) and floor(c)+1, and the central
+// differences at c +- 1 reach one voxel further on each side; the brick is chosen by floor(c).
+constexpr int kGhost = 2;
+
+// Debug classification colours per class code, as the paper's Figure 3: green leapt (empty),
+// blue saturated, red sampled densely; rays that missed the volume stay transparent.
+constexpr float kColours[4][4] = {{0, 0, 0, 0}, {0, 1, 0, 1}, {0, 0, 1, 1}, {1, 0, 0, 1}};
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+struct Brick {
+  std::vector<float> v;  // (b + 2g)^3 level-0 values, x fastest
+};
+using BrickPtr = std::shared_ptr<const Brick>;
+
+// Level-0 render bricks read on demand, shared by the row workers, bounded in bytes (LRU).
+// A brick being read by one worker is waited for by the others rather than read twice.
+class BrickCache {
+ public:
+  BrickCache(std::shared_ptr<BrickSource> src, int b, uint64_t max_bytes)
+      : src_(std::move(src)), b_(b), edge_(b + 2 * kGhost) {
+    const auto& info = src_->info();
+    dims_ = info.dims;
+    grid_ = brick_grid(dims_, b);
+    brick_bytes_ = uint64_t(edge_) * edge_ * edge_ * sizeof(float);
+    max_entries_ = std::max<uint64_t>(1, max_bytes / brick_bytes_);
+  }
+
+  int brick() const { return b_; }
+  int edge() const { return edge_; }
+  uint64_t brick_bytes() const { return brick_bytes_; }
+
+  BrickPtr get(int64_t bx, int64_t by, int64_t bz) {
+    uint64_t key = uint64_t(bx + grid_[0] * (by + grid_[1] * bz));
+    std::promise<BrickPtr> prom;
+    std::shared_future<BrickPtr> fut;
+    uint64_t id = 0;
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      touched_.insert(key);
+      auto it = map_.find(key);
+      if (it != map_.end()) {
+        lru_.splice(lru_.begin(), lru_, it->second.lru);
+        fut = it->second.fut;
+      } else {
+        id = ++next_id_;
+        fut = prom.get_future().share();
+        lru_.push_front(key);
+        map_.emplace(key, Entry{fut, lru_.begin(), id});
+        // Holders of an evicted brick keep it alive through their shared_ptr.
+        while (map_.size() > max_entries_) {
+          map_.erase(lru_.back());
+          lru_.pop_back();
+        }
+        ++loaded_;
+      }
+    }
+    if (id != 0) {
+      try {
+        auto br = std::make_shared<Brick>();
+        const auto& info = src_->info();
+        size_t n = size_t(edge_) * edge_ * edge_;
+        std::vector<uint8_t> raw(n * dtype_size(info.dtype));
+        src_->read_brick(0, {bx, by, bz}, b_, kGhost, raw.data());
+        br->v.resize(n);
+        for (size_t i = 0; i < n; ++i) br->v[i] = float(load_voxel(raw.data(), info.dtype, i));
+        prom.set_value(std::move(br));
+      } catch (...) {
+        prom.set_exception(std::current_exception());
+        // Forget the failed read so a later frame tries again.
+        std::lock_guard<std::mutex> lk(mu_);
+        auto it = map_.find(key);
+        if (it != map_.end() && it->second.id == id) {
+          lru_.erase(it->second.lru);
+          map_.erase(it);
+        }
+      }
+    }
+    return fut.get();
+  }
+
+  // Bricks touched and read since the last call.
+  void take_counts(uint64_t* touched, uint64_t* loaded) {
+    std::lock_guard<std::mutex> lk(mu_);
+    *touched = touched_.size();
+    *loaded = loaded_;
+    touched_.clear();
+    loaded_ = 0;
+  }
+
+ private:
+  struct Entry {
+    std::shared_future<BrickPtr> fut;
+    std::list<uint64_t>::iterator lru;
+    uint64_t id;
+  };
+  std::shared_ptr<BrickSource> src_;
+  int b_, edge_;
+  Dims3 dims_{}, grid_{};
+  uint64_t brick_bytes_ = 0, max_entries_ = 1;
+  std::mutex mu_;
+  std::unordered_map<uint64_t, Entry> map_;
+  std::list<uint64_t> lru_;
+  std::unordered_set<uint64_t> touched_;
+  uint64_t loaded_ = 0, next_id_ = 0;
+};
+
+// Reconstruction of level 0 for one worker: remembers the brick it last used.
+class Sampler {
+ public:
+  Sampler(BrickCache& cache, const Dims3& dims) : cache_(cache), b_(cache.brick()),
+                                                  e_(cache.edge()) {
+    for (int a = 0; a < 3; ++a) nmax_[a] = double(dims[a] - 1);
+  }
+
+  // Makes the brick holding voxel floor(clamp(c)) current; returns the clamped c.
+  glm::dvec3 bind(const glm::dvec3& c) {
+    glm::dvec3 cc;
+    int64_t bi[3];
+    for (int a = 0; a < 3; ++a) {
+      cc[a] = std::clamp(c[a], 0.0, nmax_[a]);
+      bi[a] = int64_t(std::floor(cc[a])) / b_;
+    }
+    if (!cur_ || bi[0] != cur_idx_[0] || bi[1] != cur_idx_[1] || bi[2] != cur_idx_[2]) {
+      cur_ = cache_.get(bi[0], bi[1], bi[2]);
+      for (int a = 0; a < 3; ++a) {
+        cur_idx_[a] = bi[a];
+        origin_[a] = bi[a] * b_ - kGhost;
+      }
+      data_ = cur_->v.data();
+    }
+    return cc;
+  }
+
+  // Trilinear value at voxel coordinates c (clamped to the edge), from the current brick; c must
+  // lie within one voxel of the point the brick was bound for.
+  double value(const glm::dvec3& c) const {
+    int64_t i0[3];
+    double f[3];
+    for (int a = 0; a < 3; ++a) {
+      double ca = std::clamp(c[a], 0.0, nmax_[a]);
+      double fl = std::floor(ca);
+      f[a] = ca - fl;
+      i0[a] = int64_t(fl) - origin_[a];
+      GL_CHECK(i0[a] >= 0 && i0[a] + 1 < e_);
+    }
+    auto at = [&](int dx, int dy, int dz) {
+      return double(data_[size_t(i0[0] + dx) + size_t(e_) * (size_t(i0[1] + dy) +
+                                                            size_t(e_) * size_t(i0[2] + dz))]);
+    };
+    double c00 = at(0, 0, 0) * (1 - f[0]) + at(1, 0, 0) * f[0];
+    double c10 = at(0, 1, 0) * (1 - f[0]) + at(1, 1, 0) * f[0];
+    double c01 = at(0, 0, 1) * (1 - f[0]) + at(1, 0, 1) * f[0];
+    double c11 = at(0, 1, 1) * (1 - f[0]) + at(1, 1, 1) * f[0];
+    double c0 = c00 * (1 - f[1]) + c10 * f[1];
+    double c1 = c01 * (1 - f[1]) + c11 * f[1];
+    return c0 * (1 - f[2]) + c1 * f[2];
+  }
+
+ private:
+  BrickCache& cache_;
+  int b_, e_;
+  double nmax_[3];
+  BrickPtr cur_;
+  int64_t cur_idx_[3] = {-1, -1, -1};
+  int64_t origin_[3] = {0, 0, 0};
+  const float* data_ = nullptr;
+};
+
+// The TF evaluated exactly (no table): piecewise linear, constant past the ends, as
+// TransferFunction::color_at/opacity_at but with a binary search.
+template <size_t N>
+std::array<double, N - 1> piecewise(const std::vector<std::array<double, N>>& pts, double s) {
+  std::array<double, N - 1> out{};
+  if (pts.empty()) return out;
+  const auto* p = &pts.front();
+  if (s <= pts.front()[0]) p = &pts.front();
+  else if (s >= pts.back()[0]) p = &pts.back();
+  else {
+    auto it = std::lower_bound(pts.begin(), pts.end(), s,
+                               [](const std::array<double, N>& q, double v) { return q[0] < v; });
+    const auto& a = *(it - 1);
+    const auto& b = *it;
+    double w = (b[0] > a[0]) ? (s - a[0]) / (b[0] - a[0]) : 1.0;
+    for (size_t k = 1; k < N; ++k) out[k - 1] = a[k] + w * (b[k] - a[k]);
+    return out;
+  }
+  for (size_t k = 1; k < N; ++k) out[k - 1] = (*p)[k];
+  return out;
+}
+
+void validate_params(const FrameParams& p) {
+  if (p.width < 1 || p.height < 1 || p.width > 16384 || p.height > 16384)
+    throw UsageError("size: width and height must be in 1..16384");
+  if (!std::isfinite(p.step) || p.step <= 0) throw UsageError("step: must be a positive number");
+  if (!std::isfinite(p.ert) || p.ert <= 0 || p.ert > 1)
+    throw UsageError("ert: must be in (0, 1]");
+  if (!std::isfinite(p.pixel_error) || p.pixel_error <= 0)
+    throw UsageError("pixel_error: must be a positive number");
+  if (p.max_passes < 1) throw UsageError("max_passes: must be at least 1");
+}
+
+void validate_tf(const TransferFunction& tf) {
+  if (tf.colors.empty()) throw UsageError("tf.colors: needs at least one point");
+  if (tf.opacity.empty()) throw UsageError("tf.opacity: needs at least one point");
+  if (tf.range && !((*tf.range)[1] > (*tf.range)[0]))
+    throw UsageError("tf.range: hi must be greater than lo");
+}
+
+class ReferenceRenderer final : public FrameRenderer {
+ public:
+  ReferenceRenderer(std::shared_ptr<BrickSource> src, const RendererConfig& cfg)
+      : src_(std::move(src)), pool_(cfg.threads) {
+    if (!src_) throw UsageError("reference renderer: no brick source");
+    if (cfg.brick != 16 && cfg.brick != 32 && cfg.brick != 64)
+      throw UsageError("brick: must be 16, 32 or 64");
+    const auto& info = src_->info();
+    for (int a = 0; a < 3; ++a)
+      if (info.dims[a] < 1) throw Error("source " + info.spec + ": empty volume");
+    geo_ = volume_geometry(info.dims, info.spacing);
+    cache_ = std::make_unique<BrickCache>(src_, cfg.brick, std::max<uint64_t>(cfg.pool_mb, 1) << 20);
+  }
+
+  void begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) override {
+    validate_camera(cam);
+    validate_params(p);
+    validate_tf(tf);
+    cam_ = cam;
+    tf_ = tf;
+    params_ = p;
+    range_ = tf.effective_range(src_->info().value_range);
+    done_ = false;
+    started_ = true;
+  }
+
+  bool pass(PassStats* stats) override {
+    GL_CHECK(started_);
+    PassStats st;
+    if (!done_) render(&st);
+    if (stats) *stats = st;
+    return true;
+  }
+
+  const ImageRGBA& image() const override { return image_; }
+  const std::vector<float>& depth_layer() const override { return depth_; }
+  const std::vector<float>& lod_layer() const override { return lod_; }
+  const std::vector<float>& class_layer() const override { return class_; }
+  const BrickSource& source() const override { return *src_; }
+
+ private:
+  double normalise(double v) const {
+    double lo = range_[0], hi = range_[1];
+    // A constant dataset without a TF range: a step at its one value.
+    if (!(hi > lo)) return v >= hi ? 1.0 : 0.0;
+    return std::clamp((v - lo) / (hi - lo), 0.0, 1.0);
+  }
+
+  void render(PassStats* st) {
+    auto t_start = Clock::now();
+    const int W = params_.width, H = params_.height;
+    image_ = ImageRGBA(W, H);
+    depth_.assign(size_t(W) * H, std::numeric_limits<float>::infinity());
+    lod_.assign(size_t(W) * H, 0.0f);
+    class_.assign(size_t(W) * H, 0.0f);
+    CacheStats cs0 = src_->cache_stats();
+    std::atomic<uint64_t> samples{0};
+    CameraFrame fr = camera_frame(cam_);
+    pool_.parallel_for(size_t(H), [&](size_t row) {
+      Sampler sm(*cache_, src_->info().dims);
+      uint64_t n = 0;
+      for (int px = 0; px < W; ++px) n += trace(sm, fr, px, int(row));
+      samples += n;
+    });
+    CacheStats cs1 = src_->cache_stats();
+    uint64_t touched = 0, loaded = 0;
+    cache_->take_counts(&touched, &loaded);
+    st->samples = samples.load();
+    st->rays_finished = uint64_t(W) * H;
+    st->bricks_loaded = loaded;
+    st->working_set_bricks = touched;
+    st->working_set_bytes = touched * cache_->brick_bytes();
+    st->cache_hits = cs1.hits - cs0.hits;
+    st->cache_misses = cs1.misses - cs0.misses;
+    st->io_ms = cs1.io_ms - cs0.io_ms;
+    st->decompress_ms = cs1.decompress_ms - cs0.decompress_ms;
+    st->raycast_ms = st->total_ms = ms_since(t_start);
+    done_ = true;
+  }
+
+  // One ray, model sections 4 and 5. Returns the number of samples taken.
+  uint64_t trace(Sampler& sm, const CameraFrame& fr, int px, int py) {
+    const int W = params_.width, H = params_.height;
+    Ray ray = camera_ray(cam_, fr, px, py, W, H);
+    const glm::dvec3 o = ray.origin, d = ray.dir, h = geo_.half;
+    double t0 = -std::numeric_limits<double>::infinity();
+    double t1 = std::numeric_limits<double>::infinity();
+    for (int a = 0; a < 3; ++a) {
+      if (d[a] == 0.0) {
+        if (o[a] < -h[a] || o[a] > h[a]) return 0;
+        continue;
+      }
+      double ta = (-h[a] - o[a]) / d[a], tb = (h[a] - o[a]) / d[a];
+      if (ta > tb) std::swap(ta, tb);
+      t0 = std::max(t0, ta);
+      t1 = std::min(t1, tb);
+    }
+    t0 = std::max(t0, 0.0);
+    if (!(t1 > t0)) return 0;
+
+    const auto& dims = src_->info().dims;
+    const glm::dvec3 n{double(dims[0]), double(dims[1]), double(dims[2])};
+    const double delta_step = params_.step * geo_.delta;  // Δ
+    const double rel = params_.step;                       // Δ/δ
+    const double grad_eps = 1e-6 * std::abs(range_[1] - range_[0]);
+    const glm::dvec3 l = -d;  // head light: l = h = -direction
+    double C[3] = {0, 0, 0}, A = 0;
+    float depth = std::numeric_limits<float>::infinity();
+    bool dense = false, saturated = false;
+    uint64_t k = 0;
+    for (;; ++k) {
+      double t = t0 + (double(k) + 0.5) * delta_step;
+      if (!(t < t1)) break;
+      glm::dvec3 p = o + t * d;
+      glm::dvec3 u = (p + h) / (2.0 * h);
+      glm::dvec3 c = u * n - 0.5;
+      glm::dvec3 cc = sm.bind(c);
+      double s = normalise(sm.value(cc));
+      double a = piecewise(tf_.opacity, s)[0];
+      if (a <= 0) continue;
+      dense = true;
+      double alpha = a >= 1 ? 1.0 : 1.0 - std::pow(1.0 - a, rel);
+      auto rgb = piecewise(tf_.colors, s);
+      if (params_.shading) {
+        glm::dvec3 g;
+        for (int ax = 0; ax < 3; ++ax) {
+          glm::dvec3 e(0.0);
+          e[ax] = 1.0;
+          g[ax] = (sm.value(c + e) - sm.value(c - e)) / 2.0;
+        }
+        double gl = glm::length(g);
+        if (gl >= grad_eps && gl > 0) {
+          glm::dvec3 nn = -g / gl;
+          double ndl = std::abs(glm::dot(nn, l));  // h = l, so n.h = n.l
+          double diffuse = 0.3 + 0.7 * ndl, spec = 0.2 * std::pow(ndl, 20.0);
+          for (int ch = 0; ch < 3; ++ch) rgb[ch] = rgb[ch] * diffuse + spec;
+        }
+      }
+      double w = (1.0 - A) * alpha;
+      for (int ch = 0; ch < 3; ++ch) C[ch] += w * rgb[ch];
+      A += w;
+      if (A >= 0.5 && std::isinf(depth)) depth = float(t);
+      if (A >= params_.ert) {
+        saturated = true;
+        ++k;
+        break;
+      }
+    }
+    size_t idx = size_t(py) * W + px;
+    depth_[idx] = depth;
+    class_[idx] = k == 0 ? 0.0f : saturated ? 2.0f : dense ? 3.0f : 1.0f;
+    float* out = image_.px(px, py);
+    switch (params_.debug) {
+      case DebugView::None:
+        for (int ch = 0; ch < 3; ++ch) out[ch] = float(C[ch]);
+        out[3] = float(A);
+        break;
+      case DebugView::Classification: {
+        std::copy(kColours[int(class_[idx])], kColours[int(class_[idx])] + 4, out);
+        break;
+      }
+      case DebugView::Lod:
+        // Every sample is level 0: the lod view's colour for level 0 (white) where sampled.
+        if (k > 0) out[0] = out[1] = out[2] = out[3] = 1.0f;
+        break;
+    }
+    return k;
+  }
+
+  std::shared_ptr<BrickSource> src_;
+  ThreadPool pool_;
+  VolumeGeometry geo_;
+  std::unique_ptr<BrickCache> cache_;
+  Camera cam_;
+  TransferFunction tf_;
+  FrameParams params_;
+  std::array<double, 2> range_{0, 1};
+  bool started_ = false, done_ = false;
+  ImageRGBA image_;
+  std::vector<float> depth_, lod_, class_;
+};
+
+}  // namespace
+
+std::unique_ptr<FrameRenderer> make_reference_renderer(std::shared_ptr<BrickSource> src,
+                                                       const RendererConfig& cfg) {
+  return std::make_unique<ReferenceRenderer>(std::move(src), cfg);
+}
+
+}  // namespace gridleap

@@ -1,0 +1,143 @@
+// `gridleap render` end to end with the reference engine on a procedural source: every output
+// format, the stats file, and clean one-line failures on bad files and options.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+  int rc = -1;
+  std::string out;  // stdout and stderr together
+};
+
+Result run(const std::string& args) {
+  std::string cmd = std::string(GRIDLEAP_BIN) + " " + args + " 2>&1";
+  Result r;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  int st = ::pclose(p);
+  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+std::vector<uint8_t> slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::vector<uint8_t>(std::istreambuf_iterator<char>(f), {});
+}
+
+void spit(const fs::path& p, const std::string& s) { std::ofstream(p) << s; }
+
+uint32_t be32(const std::vector<uint8_t>& b, size_t at) {
+  return uint32_t(b[at]) << 24 | uint32_t(b[at + 1]) << 16 | uint32_t(b[at + 2]) << 8 | b[at + 3];
+}
+
+class RenderCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir = fs::temp_directory_path() / ("gridleap_render_cli_" + std::to_string(::getpid()));
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+  }
+  void TearDown() override { fs::remove_all(dir); }
+  std::string base(const std::string& size = "20x14") const {
+    return "render 'procedural:marschner-lobb?size=24' --engine reference --size " + size + " ";
+  }
+  fs::path dir;
+};
+
+}  // namespace
+
+TEST_F(RenderCli, WritesPngJpegAndExrAndStats) {
+  fs::path cam = dir / "cam.json", tf = dir / "tf.json";
+  spit(cam, R"({"eye": [1.5, 1.2, 1.0], "target": [0, 0, 0], "up": [0, 0, 1], "fov_y": 35})");
+  spit(tf, R"({"colors": [[0, 1, 0.5, 0], [1, 0, 0.5, 1]], "opacity": [[0, 0], [1, 0.5]]})");
+  Result r = run(base() + "-o " + (dir / "a.png").string() + " --camera " + cam.string() +
+                 " --tf " + tf.string() + " --shading --stats " + (dir / "s.json").string());
+  ASSERT_EQ(r.rc, 0) << r.out;
+  auto png = slurp(dir / "a.png");
+  ASSERT_GT(png.size(), 24u);
+  EXPECT_EQ(png[1], 'P');
+  EXPECT_EQ(be32(png, 16), 20u);  // IHDR width
+  EXPECT_EQ(be32(png, 20), 14u);  // IHDR height
+
+  std::ifstream sf(dir / "s.json");
+  auto stats = nlohmann::json::parse(sf);
+  EXPECT_EQ(stats["converged"], true);
+  EXPECT_EQ(stats["passes"], 1);
+  EXPECT_GT(stats["total"]["samples"].get<uint64_t>(), 0u);
+  EXPECT_EQ(stats["total"]["rays_finished"], 20 * 14);
+
+  r = run(base() + "-o " + (dir / "a.jpg").string() + " --background 1,1,1");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  auto jpg = slurp(dir / "a.jpg");
+  ASSERT_GT(jpg.size(), 2u);
+  EXPECT_EQ(jpg[0], 0xFF);
+  EXPECT_EQ(jpg[1], 0xD8);
+
+  r = run(base() + "-o " + (dir / "a.exr").string() + " --debug classification");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  auto exr = slurp(dir / "a.exr");
+  ASSERT_GT(exr.size(), 4u);
+  EXPECT_EQ(exr[0], 0x76);
+  EXPECT_EQ(exr[1], 0x2f);
+  std::string hdr(exr.begin(), exr.begin() + std::min<size_t>(exr.size(), 4096));
+  EXPECT_NE(hdr.find("depth"), std::string::npos);
+  EXPECT_NE(hdr.find("gridleap.camera"), std::string::npos);
+
+  // Only the outputs: no temporaries left in the folder.
+  int files = 0;
+  for (auto& e : fs::directory_iterator(dir)) ++files, (void)e;
+  EXPECT_EQ(files, 6);
+}
+
+TEST_F(RenderCli, BadCameraOrTfFileIsAOneLineErrorNamingFileAndField) {
+  fs::path out = dir / "x.png";
+  fs::path cam = dir / "badcam.json";
+  spit(cam, R"({"target": [0, 0, 0]})");
+  Result r = run(base() + "-o " + out.string() + " --camera " + cam.string());
+  EXPECT_EQ(r.rc, 1) << r.out;
+  EXPECT_NE(r.out.find("badcam.json"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("eye"), std::string::npos) << r.out;
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
+
+  spit(cam, "{not json");
+  r = run(base() + "-o " + out.string() + " --camera " + cam.string());
+  EXPECT_EQ(r.rc, 1) << r.out;
+  EXPECT_NE(r.out.find("badcam.json: invalid JSON"), std::string::npos) << r.out;
+
+  fs::path tf = dir / "badtf.json";
+  spit(tf, R"({"opacity": [[0, 0], [1, 1]]})");
+  r = run(base() + "-o " + out.string() + " --tf " + tf.string());
+  EXPECT_EQ(r.rc, 1) << r.out;
+  EXPECT_NE(r.out.find("badtf.json.colors"), std::string::npos) << r.out;
+
+  r = run(base() + "-o " + out.string() + " --tf " + (dir / "missing.json").string());
+  EXPECT_EQ(r.rc, 1) << r.out;
+  EXPECT_NE(r.out.find("missing.json"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(out));
+}
+
+TEST_F(RenderCli, UsageErrorsExitTwo) {
+  fs::path out = dir / "x.png";
+  EXPECT_EQ(run(base() + "-o " + (dir / "x.bmp").string()).rc, 2);
+  EXPECT_EQ(run(base("20by10") + "-o " + out.string()).rc, 2);
+  EXPECT_EQ(run(base("0x10") + "-o " + out.string()).rc, 2);
+  EXPECT_EQ(run(base() + "-o " + out.string() + " --brick 48").rc, 2);
+  EXPECT_EQ(run(base() + "-o " + out.string() + " --background 1,2").rc, 2);
+  EXPECT_EQ(run(base() + "-o " + out.string() + " --step 0").rc, 2);
+  EXPECT_EQ(run("render -o " + out.string()).rc, 2);
+  EXPECT_FALSE(fs::exists(out));
+}
