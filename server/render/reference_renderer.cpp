@@ -273,8 +273,8 @@ class ReferenceRenderer final : public FrameRenderer {
  private:
   double normalise(double v) const {
     double lo = range_[0], hi = range_[1];
-    // A constant dataset without a TF range: a step at its one value.
-    if (!(hi > lo)) return v >= hi ? 1.0 : 0.0;
+    // A constant dataset without a TF range maps to s = 0, as the Vulkan renderer does.
+    if (!(hi > lo)) return 0.0;
     return std::clamp((v - lo) / (hi - lo), 0.0, 1.0);
   }
 
@@ -334,7 +334,11 @@ class ReferenceRenderer final : public FrameRenderer {
     const glm::dvec3 n{double(dims[0]), double(dims[1]), double(dims[2])};
     const double delta_step = params_.step * geo_.delta;  // Δ
     const double rel = params_.step;                       // Δ/δ
-    const double grad_eps = 1e-6 * std::abs(range_[1] - range_[0]);
+    // "1e-6 of the value range": the dataset's range, whatever window the TF shows.
+    const auto& vr = src_->info().value_range;
+    const double grad_eps = 1e-6 * std::abs(vr[1] - vr[0]);
+    // Voxel units to world units per axis: a voxel of axis a is 2·half_a/n_a wide.
+    const glm::dvec3 to_world = n / (2.0 * h);
     const glm::dvec3 l = -d;  // head light: l = h = -direction
     double C[3] = {0, 0, 0}, A = 0;
     float depth = std::numeric_limits<float>::infinity();
@@ -358,11 +362,13 @@ class ReferenceRenderer final : public FrameRenderer {
         for (int ax = 0; ax < 3; ++ax) {
           glm::dvec3 e(0.0);
           e[ax] = 1.0;
-          g[ax] = (sm.value(c + e) - sm.value(c - e)) / 2.0;
+          g[ax] = (sm.value(cc + e) - sm.value(cc - e)) / 2.0;
         }
         double gl = glm::length(g);
         if (gl >= grad_eps && gl > 0) {
-          glm::dvec3 nn = -g / gl;
+          // The normal is the world-space gradient's: anisotropic voxels tilt it.
+          glm::dvec3 gw = g * to_world;
+          glm::dvec3 nn = -gw / glm::length(gw);
           double ndl = std::abs(glm::dot(nn, l));  // h = l, so n.h = n.l
           double diffuse = 0.3 + 0.7 * ndl, spec = 0.2 * std::pow(ndl, 20.0);
           for (int ch = 0; ch < 3; ++ch) rgb[ch] = rgb[ch] * diffuse + spec;

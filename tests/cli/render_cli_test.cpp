@@ -103,6 +103,21 @@ TEST_F(RenderCli, WritesPngJpegAndExrAndStats) {
   EXPECT_EQ(files, 6);
 }
 
+TEST_F(RenderCli, AcceptsAParaViewPresetAndAnOrthographicCamera) {
+  fs::path cam = dir / "ortho.json", tf = dir / "preset.json";
+  spit(cam, R"({"eye": [0, 0, 3], "up": [0, 1, 0], "projection": "orthographic", "height": 1.2})");
+  spit(tf, R"([{"Name": "test", "ColorSpace": "RGB",
+                "RGBPoints": [0, 0, 0, 1, 0.5, 1, 1, 1, 1, 1, 0, 0],
+                "Points": [0, 0, 0.5, 0, 1, 0.8, 0.5, 0]}])");
+  fs::path out = dir / "p.png";
+  Result r = run(base() + "-o " + out.string() + " --camera " + cam.string() + " --tf " +
+                 tf.string() + " --stats " + (dir / "s.json").string());
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_TRUE(fs::exists(out));
+  std::ifstream sf(dir / "s.json");
+  EXPECT_GT(nlohmann::json::parse(sf)["total"]["samples"].get<uint64_t>(), 0u);
+}
+
 TEST_F(RenderCli, BadCameraOrTfFileIsAOneLineErrorNamingFileAndField) {
   fs::path out = dir / "x.png";
   fs::path cam = dir / "badcam.json";

@@ -329,6 +329,31 @@ TEST(Reference, ShadingOfALinearRampIsBlinnPhongOfItsGradient) {
   for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(flat.img.rgba[ch] / flat.img.rgba[3], rgb[ch], 1e-5);
 }
 
+TEST(Reference, ShadingNormalIsTheWorldGradientForAnisotropicVoxels) {
+  // v = x + z on 16 x 16 x 8 voxels of spacing (1, 1, 2): a cube whose z voxels are twice as
+  // thick, so the world gradient is (16, 0, 8) per unit: n = -(2, 0, 1)/sqrt5, not -(1, 0, 1)/sqrt2.
+  auto src = std::make_shared<FnSource>(Dims3{16, 16, 8},
+                                        [](int64_t x, auto, int64_t z) { return double(x + z); },
+                                        std::array<double, 3>{1, 1, 2}, DType::F32,
+                                        std::array<double, 2>{0, 22});
+  // Opacity only around v = 11, met in the interior (no clamped differences) by central rays.
+  TransferFunction tf;
+  tf.range = std::array<double, 2>{0, 22};
+  tf.colors = {{0, 0.8, 0.4, 0.2}};
+  tf.opacity = {{0, 0}, {0.45, 0}, {0.5, 0.3}, {0.55, 0}};
+  FrameParams p = params(3, 3);
+  p.shading = true;
+  Render r = render(src, ortho({0, 0, 2}, {0, 1, 0}, 0.05), tf, p);
+  double ndl = 1 / std::sqrt(5.0);
+  double diffuse = 0.3 + 0.7 * ndl, spec = 0.2 * std::pow(ndl, 20);
+  const double rgb[3] = {0.8, 0.4, 0.2};
+  for (int i = 0; i < 9; ++i) {
+    const float* c = &r.img.rgba[i * 4];
+    ASSERT_GT(c[3], 0.01f);
+    for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(c[ch] / c[3], rgb[ch] * diffuse + spec, 1e-5);
+  }
+}
+
 TEST(Reference, NoShadingWhereTheGradientVanishes) {
   auto src = std::make_shared<FnSource>(Dims3{8, 8, 8}, [](auto, auto, auto) { return 0.5; });
   auto tf = constant_tf(0.5, 0.25, 1.0, 0.2);
