@@ -1,0 +1,81 @@
+#pragma once
+// The headless Vulkan compute context: instance (with the validation layer and a messenger that
+// collects what it says, when asked), the chosen physical device, one compute queue.
+#include <vulkan/vulkan.h>
+
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "render/vk_objects.h"
+
+namespace gridleap::vk {
+
+struct DeviceChoice {
+  int index = -1;
+  std::string name;
+  VkPhysicalDeviceType type = VK_PHYSICAL_DEVICE_TYPE_OTHER;
+};
+
+// Ranks devices discrete > integrated > virtual > CPU; `requested` >= 0 (or GRIDLEAP_DEVICE when
+// requested is -1) picks by index instead. Throws Error when none fits.
+int choose_device(const std::vector<VkPhysicalDeviceProperties>& props, int requested);
+
+class Context {
+ public:
+  Context(bool validation, int device_index);
+  ~Context();
+  Context(const Context&) = delete;
+  Context& operator=(const Context&) = delete;
+
+  VkDevice device() const { return device_; }
+  VkPhysicalDevice physical() const { return phys_; }
+  VkQueue queue() const { return queue_; }
+  uint32_t queue_family() const { return family_; }
+  const VkPhysicalDeviceProperties& props() const { return props_; }
+  const DeviceChoice& choice() const { return choice_; }
+  bool validation() const { return validation_; }
+
+  // A memory type with all of `required` (and `preferred` too, if one has it).
+  uint32_t memory_type(uint32_t type_bits, VkMemoryPropertyFlags required,
+                       VkMemoryPropertyFlags preferred) const;
+  const VkPhysicalDeviceMemoryProperties& memory_props() const { return mem_props_; }
+
+  // Messages the validation layer reported since the last call.
+  std::vector<std::string> take_messages();
+  void add_message(std::string m);
+
+  // Records with fn into a one-time command buffer, submits and waits.
+  template <typename F>
+  void run_once(F&& fn) {
+    VkCommandBuffer cb = begin_commands();
+    fn(cb);
+    submit_and_wait(cb);
+  }
+  VkCommandBuffer begin_commands();
+  void submit_and_wait(VkCommandBuffer cb);
+
+ private:
+  void release();
+  bool validation_ = false;
+  VkInstance instance_ = VK_NULL_HANDLE;
+  VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;
+  VkPhysicalDevice phys_ = VK_NULL_HANDLE;
+  VkPhysicalDeviceProperties props_{};
+  VkPhysicalDeviceMemoryProperties mem_props_{};
+  DeviceChoice choice_;
+  VkDevice device_ = VK_NULL_HANDLE;
+  VkQueue queue_ = VK_NULL_HANDLE;
+  uint32_t family_ = 0;
+  VkCommandPool cmd_pool_ = VK_NULL_HANDLE;
+  VkCommandBuffer cmd_ = VK_NULL_HANDLE;
+  VkFence fence_ = VK_NULL_HANDLE;
+  std::mutex msg_mu_;
+  std::vector<std::string> messages_;
+};
+
+// Barrier making shader/transfer writes visible to the next compute or host access.
+void memory_barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags src_access,
+                    VkPipelineStageFlags dst, VkAccessFlags dst_access);
+
+}  // namespace gridleap::vk

@@ -1,0 +1,771 @@
+#include "render/vulkan_renderer.h"
+
+// Vulkan structs are zero-filled by `T x{sType}`; the rest of their fields are set by name.
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
+
+#include <vulkan/vulkan.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "core/error.h"
+#include "core/thread_pool.h"
+#include "core/volume.h"
+#include "gridleap_shared.h"
+#include "raycast_spv.h"
+#include "render/brick_pool.h"
+#include "render/page_table.h"
+#include "render/vk_context.h"
+
+namespace gridleap {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+}
+
+struct VoxelFormat {
+  VkFormat format;
+  size_t bytes;
+  double scale, offset;  // value = texel * scale + offset
+};
+
+// Native types go to the atlas unconverted except int16, shifted to uint16 so that UNORM maps
+// every value exactly (SNORM would fold -32768 onto -32767).
+VoxelFormat voxel_format(DType t) {
+  switch (t) {
+    case DType::U8: return {VK_FORMAT_R8_UNORM, 1, 255.0, 0.0};
+    case DType::U16: return {VK_FORMAT_R16_UNORM, 2, 65535.0, 0.0};
+    case DType::I16: return {VK_FORMAT_R16_UNORM, 2, 65535.0, -32768.0};
+    case DType::F32: return {VK_FORMAT_R32_SFLOAT, 4, 1.0, 0.0};
+  }
+  return {VK_FORMAT_R8_UNORM, 1, 255.0, 0.0};
+}
+
+template <typename T>
+std::array<float, 2> minmax_of(const void* p, size_t n) {
+  const T* v = static_cast<const T*>(p);
+  T lo = v[0], hi = v[0];
+  for (size_t i = 1; i < n; ++i) {
+    lo = std::min(lo, v[i]);
+    hi = std::max(hi, v[i]);
+  }
+  return {float(lo), float(hi)};
+}
+
+std::array<float, 2> brick_minmax(DType t, const void* p, size_t n) {
+  switch (t) {
+    case DType::U8: return minmax_of<uint8_t>(p, n);
+    case DType::U16: return minmax_of<uint16_t>(p, n);
+    case DType::I16: return minmax_of<int16_t>(p, n);
+    case DType::F32: return minmax_of<float>(p, n);
+  }
+  return {0, 0};
+}
+
+// Emptiness of a value range under a transfer function (section 3.3): the TF's opacity is zero
+// over the whole normalised range. The range is widened by one entry of the baked table, since
+// the shader interpolates between entries.
+struct Classify {
+  TransferFunction tf;
+  double lo = 0, hi = 1;
+  double norm(double v) const { return hi > lo ? (v - lo) / (hi - lo) : 0.0; }
+  bool empty(double vmin, double vmax) const {
+    double pad = 1.0 / double(gpu::TF_ENTRIES - 1);
+    return tf.max_opacity(norm(vmin) - pad, norm(vmax) + pad) <= 0.0;
+  }
+};
+
+uint32_t resident_word(uint32_t slot) { return gpu::PT_RESIDENT | slot; }
+uint32_t flag_of(uint32_t w) { return w & gpu::PT_FLAG_MASK; }
+
+class VulkanRenderer final : public FrameRenderer {
+ public:
+  VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererConfig& cfg);
+  ~VulkanRenderer() override;
+
+  void begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) override;
+  bool pass(PassStats* stats) override;
+  const ImageRGBA& image() const override;
+  const std::vector<float>& depth_layer() const override;
+  const std::vector<float>& lod_layer() const override;
+  const std::vector<float>& class_layer() const override;
+  const BrickSource& source() const override { return *src_; }
+
+ private:
+  void create_pipeline();
+  void resize_outputs(int w, int h);
+  void update_descriptors();
+  void load_coarsest();
+  // Reads the bricks (page indices) into staging, classifies them on arrival and uploads the
+  // non-empty ones; returns how many it loaded.
+  void page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin);
+  void reclassify(const TransferFunction& tf);
+  void stop_classifier();
+  void apply_classifier_results();
+  void check_validation(const char* where);
+  void fill_layers() const;
+  void write_uniforms();
+  uint32_t* pages() const { return pages_.as<uint32_t>(); }
+
+  std::shared_ptr<BrickSource> src_;
+  RendererConfig cfg_;
+  SourceInfo info_;
+  VoxelFormat vf_;
+  PageLayout layout_;
+  int b_ = 32, S_ = 36;
+  size_t slot_voxels_ = 0, slot_bytes_ = 0;
+  uint32_t px_ = 1, py_ = 1, pz_ = 1;
+  uint32_t wg_x_ = 8, wg_y_ = 8;
+
+  vk::Context ctx_;
+  vk::Image3D atlas_;
+  vk::USampler sampler_;
+  vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, staging_;
+  size_t staging_slots_ = 0;
+  vk::UShaderModule shader_;
+  vk::UDescriptorSetLayout dsl_;
+  vk::UPipelineLayout playout_;
+  vk::UPipeline pipeline_;
+  vk::UDescriptorPool dpool_;
+  VkDescriptorSet dset_ = VK_NULL_HANDLE;
+
+  BrickPool pool_;
+  std::vector<std::array<float, 2>> slot_range_;       // raw min/max of each slot's brick
+  std::unordered_map<uint32_t, std::array<float, 2>> learned_;  // ranges of bricks read so far
+  ThreadPool workers_;
+
+  // Frame state.
+  Camera cam_;
+  FrameParams p_;
+  Classify cls_;
+  bool have_tf_ = false;
+  std::string tf_key_;
+  bool frame_started_ = false;
+  bool reset_rays_ = true;
+  uint32_t pass_counter_ = 0;
+  int out_w_ = 0, out_h_ = 0;
+
+  // Background classification after a TF change (section 3.3).
+  std::thread cls_thread_;
+  std::atomic<bool> cls_cancel_{false};
+  std::mutex cls_mu_;
+  std::vector<std::pair<uint32_t, uint32_t>> cls_results_;  // page index, word
+
+  mutable bool image_dirty_ = true, layers_dirty_ = true;
+  mutable ImageRGBA image_;
+  mutable std::vector<float> depth_, lod_, class_;
+};
+
+VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererConfig& cfg)
+    : src_(std::move(src)),
+      cfg_(cfg),
+      info_(src_->info()),
+      vf_(voxel_format(info_.dtype)),
+      ctx_(cfg.validation, cfg.device),
+      workers_(cfg.threads) {
+  if (cfg.brick != 16 && cfg.brick != 32 && cfg.brick != 64)
+    throw UsageError("--brick " + std::to_string(cfg.brick) + ": must be 16, 32 or 64");
+  if (cfg.hash_size < 1) throw UsageError("--hash-size: must be at least 1");
+  if (cfg.pool_mb < 1) throw UsageError("--pool-mb: must be at least 1");
+  if (info_.levels.empty()) throw Error(info_.spec + ": source has no levels");
+  if (info_.levels.size() > gpu::MAX_LEVELS)
+    throw Error(info_.spec + ": " + std::to_string(info_.levels.size()) + " levels exceed the renderer's " +
+                std::to_string(gpu::MAX_LEVELS));
+  b_ = cfg.brick;
+  S_ = b_ + 2 * int(gpu::GHOST);
+  layout_ = PageLayout(info_.levels, b_);
+  slot_voxels_ = size_t(S_) * S_ * S_;
+  slot_bytes_ = slot_voxels_ * vf_.bytes;
+
+  if (const char* wg = std::getenv("GRIDLEAP_VK_WORKGROUP"); wg && *wg) {
+    unsigned x = 0, y = 0;
+    if (std::sscanf(wg, "%ux%u", &x, &y) != 2 || x * y == 0 || x * y > 1024)
+      throw UsageError(std::string("GRIDLEAP_VK_WORKGROUP: '") + wg + "' is not WxH");
+    wg_x_ = x;
+    wg_y_ = y;
+  }
+
+  VkFormatProperties fp;
+  vkGetPhysicalDeviceFormatProperties(ctx_.physical(), vf_.format, &fp);
+  VkFormatFeatureFlags need = VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT | VK_FORMAT_FEATURE_SAMPLED_IMAGE_FILTER_LINEAR_BIT |
+                              VK_FORMAT_FEATURE_TRANSFER_DST_BIT;
+  if ((fp.optimalTilingFeatures & need) != need)
+    throw Error(std::string("vulkan: device ") + ctx_.choice().name + " cannot filter " + dtype_name(info_.dtype) +
+                " 3D images linearly");
+
+  // The atlas: as cubic as the device's 3D image limit allows, holding pool_mb of slots.
+  const auto& lim = ctx_.props().limits;
+  uint64_t want = std::max<uint64_t>(1, (cfg.pool_mb << 20) / slot_bytes_);
+  uint32_t max_per_axis = lim.maxImageDimension3D / uint32_t(S_);
+  if (max_per_axis == 0) throw Error("vulkan: 3D images too small for bricks of " + std::to_string(b_));
+  px_ = std::min<uint32_t>(max_per_axis, uint32_t(std::ceil(std::cbrt(double(want)))));
+  py_ = std::min<uint32_t>(max_per_axis, uint32_t((want + px_ - 1) / px_));
+  py_ = std::min(py_, px_);
+  pz_ = std::min<uint32_t>(max_per_axis, uint32_t((want + uint64_t(px_) * py_ - 1) / (uint64_t(px_) * py_)));
+  uint64_t slots = std::min<uint64_t>(want, uint64_t(px_) * py_ * pz_);
+  const LevelLayout& top = layout_.level(layout_.levels() - 1);
+  uint64_t coarsest = uint64_t(top.grid[0] * top.grid[1] * top.grid[2]);
+  if (slots < coarsest + 1)
+    throw UsageError("--pool-mb " + std::to_string(cfg.pool_mb) + ": too small to hold the coarsest level (" +
+                     std::to_string(coarsest) + " bricks of " + std::to_string(slot_bytes_) + " bytes) and one more");
+  uint64_t pt_bytes = layout_.total() * 4;
+  if (pt_bytes > lim.maxStorageBufferRange)
+    throw Error("vulkan: page table of " + std::to_string(layout_.total()) + " bricks exceeds the device's " +
+                std::to_string(lim.maxStorageBufferRange) + "-byte storage buffers; use a larger --brick");
+
+  atlas_ = vk::Image3D(ctx_, vf_.format, px_ * S_, py_ * S_, pz_ * S_);
+  pool_ = BrickPool(uint32_t(slots));
+  slot_range_.assign(slots, {0, 0});
+
+  VkSamplerCreateInfo sci{VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO};
+  sci.magFilter = VK_FILTER_LINEAR;
+  sci.minFilter = VK_FILTER_LINEAR;
+  sci.mipmapMode = VK_SAMPLER_MIPMAP_MODE_NEAREST;
+  sci.addressModeU = sci.addressModeV = sci.addressModeW = VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE;
+  sci.maxLod = 0;
+  VkSampler smp = VK_NULL_HANDLE;
+  GL_VK(vkCreateSampler(ctx_.device(), &sci, nullptr, &smp));
+  sampler_ = vk::USampler(ctx_.device(), smp);
+
+  const VkBufferUsageFlags storage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT |
+                                     VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
+  uniforms_ = vk::Buffer(ctx_, sizeof(gpu::FrameUniforms), VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
+  pages_ = vk::Buffer(ctx_, pt_bytes, storage, true);
+  std::memset(pages_.mapped(), 0, pt_bytes);
+  hash_ = vk::Buffer(ctx_, uint64_t(cfg.hash_size) * 4, storage, true);
+  tf_buf_ = vk::Buffer(ctx_, gpu::TF_ENTRIES * 16, storage, true);
+  std::memset(tf_buf_.mapped(), 0, gpu::TF_ENTRIES * 16);
+  slot_use_ = vk::Buffer(ctx_, slots * 4, storage, true);
+  std::memset(slot_use_.mapped(), 0, slots * 4);
+  counters_ = vk::Buffer(ctx_, sizeof(gpu::Counters), storage, true);
+  size_t staging_bytes = std::min<size_t>(size_t(64) << 20, std::max<size_t>(slot_bytes_, (cfg.pool_mb << 20)));
+  staging_slots_ = std::max<size_t>(1, staging_bytes / slot_bytes_);
+  staging_ = vk::Buffer(ctx_, staging_slots_ * slot_bytes_, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, true);
+
+  create_pipeline();
+  resize_outputs(1, 1);
+
+  // The atlas starts readable by shaders; uploads move slots in and out of transfer layout.
+  ctx_.run_once([&](VkCommandBuffer cb) {
+    VkImageMemoryBarrier ib{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
+    ib.oldLayout = VK_IMAGE_LAYOUT_UNDEFINED;
+    ib.newLayout = VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL;
+    ib.srcQueueFamilyIndex = ib.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    ib.image = atlas_.get();
+    ib.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
+    ib.dstAccessMask = VK_ACCESS_SHADER_READ_BIT;
+    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 0, nullptr,
+                         0, nullptr, 1, &ib);
+  });
+  load_coarsest();
+  check_validation("initialisation");
+}
+
+VulkanRenderer::~VulkanRenderer() {
+  stop_classifier();
+  vkDeviceWaitIdle(ctx_.device());
+}
+
+void VulkanRenderer::create_pipeline() {
+  VkDevice dev = ctx_.device();
+  VkShaderModuleCreateInfo smi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+  smi.codeSize = sizeof(raycast_spv);
+  smi.pCode = raycast_spv;
+  VkShaderModule sm = VK_NULL_HANDLE;
+  GL_VK(vkCreateShaderModule(dev, &smi, nullptr, &sm));
+  shader_ = vk::UShaderModule(dev, sm);
+
+  std::vector<VkDescriptorSetLayoutBinding> binds;
+  for (uint32_t i = 0; i < BINDING_COUNT; ++i) {
+    VkDescriptorSetLayoutBinding b{};
+    b.binding = i;
+    b.descriptorCount = 1;
+    b.stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
+    b.descriptorType = i == BIND_FRAME  ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER
+                       : i == BIND_POOL ? VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER
+                                        : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    binds.push_back(b);
+  }
+  VkDescriptorSetLayoutCreateInfo dli{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
+  dli.bindingCount = uint32_t(binds.size());
+  dli.pBindings = binds.data();
+  VkDescriptorSetLayout dsl = VK_NULL_HANDLE;
+  GL_VK(vkCreateDescriptorSetLayout(dev, &dli, nullptr, &dsl));
+  dsl_ = vk::UDescriptorSetLayout(dev, dsl);
+
+  VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+  pli.setLayoutCount = 1;
+  pli.pSetLayouts = &dsl;
+  VkPipelineLayout pl = VK_NULL_HANDLE;
+  GL_VK(vkCreatePipelineLayout(dev, &pli, nullptr, &pl));
+  playout_ = vk::UPipelineLayout(dev, pl);
+
+  uint32_t spec[2] = {wg_x_, wg_y_};
+  VkSpecializationMapEntry entries[2] = {{0, 0, 4}, {1, 4, 4}};
+  VkSpecializationInfo si{2, entries, sizeof(spec), spec};
+  VkComputePipelineCreateInfo cpi{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+  cpi.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
+  cpi.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+  cpi.stage.module = sm;
+  cpi.stage.pName = "main";
+  cpi.stage.pSpecializationInfo = &si;
+  cpi.layout = pl;
+  VkPipeline pipe = VK_NULL_HANDLE;
+  GL_VK(vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &cpi, nullptr, &pipe));
+  pipeline_ = vk::UPipeline(dev, pipe);
+
+  VkDescriptorPoolSize sizes[3] = {{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 1},
+                                   {VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1},
+                                   {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, BINDING_COUNT}};
+  VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
+  dpi.maxSets = 1;
+  dpi.poolSizeCount = 3;
+  dpi.pPoolSizes = sizes;
+  VkDescriptorPool dp = VK_NULL_HANDLE;
+  GL_VK(vkCreateDescriptorPool(dev, &dpi, nullptr, &dp));
+  dpool_ = vk::UDescriptorPool(dev, dp);
+  VkDescriptorSetAllocateInfo dai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
+  dai.descriptorPool = dp;
+  dai.descriptorSetCount = 1;
+  dai.pSetLayouts = &dsl;
+  GL_VK(vkAllocateDescriptorSets(dev, &dai, &dset_));
+}
+
+void VulkanRenderer::resize_outputs(int w, int h) {
+  if (w == out_w_ && h == out_h_) return;
+  uint64_t n = uint64_t(w) * uint64_t(h);
+  uint64_t ray_bytes = n * sizeof(gpu::RayState);
+  if (ray_bytes > ctx_.props().limits.maxStorageBufferRange)
+    throw UsageError("--size " + std::to_string(w) + "x" + std::to_string(h) + ": too large for the device's storage buffers");
+  vkDeviceWaitIdle(ctx_.device());
+  const VkBufferUsageFlags storage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+  rays_ = vk::Buffer(ctx_, ray_bytes, storage, false);
+  color_ = vk::Buffer(ctx_, n * 16, storage, true);
+  layers_ = vk::Buffer(ctx_, n * 16, storage, true);
+  out_w_ = w;
+  out_h_ = h;
+  update_descriptors();
+}
+
+void VulkanRenderer::update_descriptors() {
+  VkDescriptorBufferInfo bi[BINDING_COUNT]{};
+  auto set_buf = [&](uint32_t b, const vk::Buffer& buf) { bi[b] = {buf.get(), 0, VK_WHOLE_SIZE}; };
+  set_buf(BIND_FRAME, uniforms_);
+  set_buf(BIND_PAGES, pages_);
+  set_buf(BIND_HASH, hash_);
+  set_buf(BIND_RAYS, rays_);
+  set_buf(BIND_COLOR, color_);
+  set_buf(BIND_LAYERS, layers_);
+  set_buf(BIND_TF, tf_buf_);
+  set_buf(BIND_SLOT_USE, slot_use_);
+  set_buf(BIND_COUNTERS, counters_);
+  VkDescriptorImageInfo ii{sampler_.get(), atlas_.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
+  std::vector<VkWriteDescriptorSet> writes;
+  for (uint32_t b = 0; b < BINDING_COUNT; ++b) {
+    VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
+    w.dstSet = dset_;
+    w.dstBinding = b;
+    w.descriptorCount = 1;
+    if (b == BIND_POOL) {
+      w.descriptorType = VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
+      w.pImageInfo = &ii;
+    } else {
+      w.descriptorType = b == BIND_FRAME ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+      w.pBufferInfo = &bi[b];
+    }
+    writes.push_back(w);
+  }
+  vkUpdateDescriptorSets(ctx_.device(), uint32_t(writes.size()), writes.data(), 0, nullptr);
+}
+
+void VulkanRenderer::load_coarsest() {
+  int L = layout_.levels() - 1;
+  const LevelLayout& l = layout_.level(L);
+  std::vector<uint32_t> idx;
+  for (int64_t z = 0; z < l.grid[2]; ++z)
+    for (int64_t y = 0; y < l.grid[1]; ++y)
+      for (int64_t x = 0; x < l.grid[0]; ++x) idx.push_back(layout_.index(L, {x, y, z}));
+  PassStats ignored;
+  pool_.begin_round(1);
+  page_in(idx, ignored, true);
+}
+
+void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin) {
+  uint32_t* pt = pages();
+  // Classify what we can without reading: known ranges make a missing brick empty at once.
+  auto t_cls = Clock::now();
+  std::vector<uint32_t> todo;
+  for (uint32_t i : indices) {
+    uint32_t w = pt[i];
+    if (!pin && flag_of(w) != gpu::PT_MISSING) continue;
+    if (!pin && have_tf_) {
+      std::optional<std::array<double, 2>> r;
+      if (auto it = learned_.find(i); it != learned_.end()) {
+        r = std::array<double, 2>{it->second[0], it->second[1]};
+      } else if (!(w & gpu::PT_MISSING_NONEMPTY)) {
+        int L;
+        Dims3 bk;
+        if (layout_.decode(i, &L, &bk)) r = src_->brick_range(L, bk, b_, int(gpu::GHOST));
+      }
+      if (r && cls_.empty((*r)[0], (*r)[1])) {
+        pt[i] = gpu::PT_EMPTY;
+        continue;
+      }
+    }
+    todo.push_back(i);
+  }
+  ps.classify_ms += ms_since(t_cls);
+  if (todo.empty()) return;
+
+  // Coarse levels first: they are what most rays fall back on.
+  std::sort(todo.begin(), todo.end(), [](uint32_t a, uint32_t b) { return a > b; });
+  if (!pin) todo.resize(std::min<size_t>(todo.size(), pool_.available()));
+
+  CacheStats c0 = src_->cache_stats();
+  double read_wall = 0;
+  for (size_t base = 0; base < todo.size(); base += staging_slots_) {
+    size_t n = std::min(staging_slots_, todo.size() - base);
+    std::vector<std::array<float, 2>> ranges(n);
+    auto t_read = Clock::now();
+    uint8_t* stage = staging_.as<uint8_t>();
+    workers_.parallel_for(n, [&](size_t j) {
+      int L;
+      Dims3 bk;
+      GL_CHECK(layout_.decode(todo[base + j], &L, &bk));
+      void* out = stage + j * slot_bytes_;
+      src_->read_brick(L, bk, b_, int(gpu::GHOST), out);
+      ranges[j] = brick_minmax(info_.dtype, out, slot_voxels_);
+      if (info_.dtype == DType::I16) {
+        auto* v = static_cast<uint16_t*>(out);
+        for (size_t q = 0; q < slot_voxels_; ++q) v[q] ^= 0x8000u;
+      }
+    });
+    read_wall += ms_since(t_read);
+
+    auto t_up = Clock::now();
+    std::vector<VkBufferImageCopy> regions;
+    std::vector<std::pair<uint32_t, uint32_t>> words;
+    for (size_t j = 0; j < n; ++j) {
+      uint32_t i = todo[base + j];
+      learned_[i] = ranges[j];
+      bool empty = have_tf_ && cls_.empty(ranges[j][0], ranges[j][1]);
+      if (empty && !pin) {
+        words.push_back({i, gpu::PT_EMPTY});
+        continue;
+      }
+      uint32_t evicted = BrickPool::kNone;
+      uint32_t slot = pool_.allocate(i, &evicted);
+      if (slot == BrickPool::kNone) break;  // everything left is needed by this pass
+      if (evicted != BrickPool::kNone) {
+        pt[evicted] = gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY;
+        ++ps.bricks_evicted;
+      }
+      if (pin) pool_.pin(slot);
+      slot_range_[slot] = ranges[j];
+      VkBufferImageCopy r{};
+      r.bufferOffset = j * slot_bytes_;
+      r.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+      r.imageOffset = {int32_t(slot % px_) * S_, int32_t((slot / px_) % py_) * S_, int32_t(slot / (px_ * py_)) * S_};
+      r.imageExtent = {uint32_t(S_), uint32_t(S_), uint32_t(S_)};
+      regions.push_back(r);
+      words.push_back({i, empty ? gpu::PT_EMPTY : resident_word(slot)});
+      ++ps.bricks_loaded;
+    }
+    if (!regions.empty()) {
+      ctx_.run_once([&](VkCommandBuffer cb) {
+        VkImageMemoryBarrier ib{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
+        ib.oldLayout = VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL;
+        ib.newLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
+        ib.srcQueueFamilyIndex = ib.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+        ib.image = atlas_.get();
+        ib.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
+        ib.srcAccessMask = VK_ACCESS_SHADER_READ_BIT;
+        ib.dstAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+        vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0,
+                             nullptr, 1, &ib);
+        vkCmdCopyBufferToImage(cb, staging_.get(), atlas_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
+                               uint32_t(regions.size()), regions.data());
+        std::swap(ib.oldLayout, ib.newLayout);
+        ib.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+        ib.dstAccessMask = VK_ACCESS_SHADER_READ_BIT;
+        vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 0, nullptr, 0,
+                             nullptr, 1, &ib);
+      });
+    }
+    for (auto [i, w] : words) pt[i] = w;
+    ps.upload_ms += ms_since(t_up);
+    if (regions.size() + (words.size() - regions.size()) < n) break;  // pool exhausted
+  }
+  CacheStats c1 = src_->cache_stats();
+  ps.cache_hits += c1.hits - c0.hits;
+  ps.cache_misses += c1.misses - c0.misses;
+  double io = c1.io_ms - c0.io_ms, dec = c1.decompress_ms - c0.decompress_ms;
+  if (io > 0 || dec > 0) {
+    ps.io_ms += io;
+    ps.decompress_ms += dec;
+  } else {
+    ps.io_ms += read_wall;  // procedural sources: generating is their I/O
+  }
+}
+
+void VulkanRenderer::stop_classifier() {
+  if (cls_thread_.joinable()) {
+    cls_cancel_ = true;
+    cls_thread_.join();
+  }
+  cls_cancel_ = false;
+  std::lock_guard<std::mutex> lk(cls_mu_);
+  cls_results_.clear();
+}
+
+void VulkanRenderer::reclassify(const TransferFunction& tf) {
+  stop_classifier();
+  cls_.tf = tf;
+  auto r = tf.effective_range(info_.value_range);
+  cls_.lo = r[0];
+  cls_.hi = r[1];
+  have_tf_ = true;
+  auto baked = tf.bake(int(gpu::TF_ENTRIES));
+  std::memcpy(tf_buf_.mapped(), baked.data(), baked.size() * 16);
+
+  // Resident bricks and those read before are classified here from their known ranges (bounded
+  // by what was loaded); everything else becomes missing until the background pass or a
+  // request classifies it.
+  uint32_t* pt = pages();
+  uint64_t total = layout_.total();
+  for (uint64_t i = 0; i < total; ++i)
+    if (flag_of(pt[i]) != gpu::PT_RESIDENT) pt[i] = gpu::PT_MISSING;
+  for (uint32_t s = 0; s < pool_.slots(); ++s) {
+    uint32_t i = pool_.brick_of(s);
+    if (i == BrickPool::kNone) continue;
+    bool empty = cls_.empty(slot_range_[s][0], slot_range_[s][1]);
+    if (pool_.pinned(s)) {
+      pt[i] = empty ? gpu::PT_EMPTY : resident_word(s);
+    } else if (empty) {
+      pool_.release(s);
+      pt[i] = gpu::PT_EMPTY;
+    }
+  }
+  for (const auto& [i, rg] : learned_)
+    if (flag_of(pt[i]) == gpu::PT_MISSING)
+      pt[i] = cls_.empty(rg[0], rg[1]) ? gpu::PT_EMPTY : (gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY);
+
+  // Sources whose ranges are known without reading (a store's index) get a background pass,
+  // coarsest level first; procedural ones are classified as their bricks arrive.
+  int top = layout_.levels() - 1;
+  if (!src_->brick_range(top, {0, 0, 0}, b_, int(gpu::GHOST))) return;
+  Classify c = cls_;
+  cls_thread_ = std::thread([this, c]() {
+    std::vector<std::pair<uint32_t, uint32_t>> chunk;
+    for (int L = layout_.levels() - 1; L >= 0 && !cls_cancel_; --L) {
+      const LevelLayout& l = layout_.level(L);
+      for (int64_t z = 0; z < l.grid[2] && !cls_cancel_; ++z)
+        for (int64_t y = 0; y < l.grid[1] && !cls_cancel_; ++y) {
+          for (int64_t x = 0; x < l.grid[0]; ++x) {
+            auto r = src_->brick_range(L, {x, y, z}, b_, int(gpu::GHOST));
+            if (!r) continue;
+            uint32_t w = c.empty((*r)[0], (*r)[1]) ? gpu::PT_EMPTY : (gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY);
+            chunk.push_back({layout_.index(L, {x, y, z}), w});
+          }
+          if (chunk.size() >= 4096) {
+            std::lock_guard<std::mutex> lk(cls_mu_);
+            cls_results_.insert(cls_results_.end(), chunk.begin(), chunk.end());
+            chunk.clear();
+          }
+        }
+    }
+    std::lock_guard<std::mutex> lk(cls_mu_);
+    cls_results_.insert(cls_results_.end(), chunk.begin(), chunk.end());
+  });
+}
+
+void VulkanRenderer::apply_classifier_results() {
+  std::vector<std::pair<uint32_t, uint32_t>> res;
+  {
+    std::lock_guard<std::mutex> lk(cls_mu_);
+    res.swap(cls_results_);
+  }
+  uint32_t* pt = pages();
+  // Only words still missing change: a brick loaded meanwhile keeps its slot.
+  for (auto [i, w] : res)
+    if (flag_of(pt[i]) == gpu::PT_MISSING) pt[i] = w;
+}
+
+void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) {
+  validate_camera(cam);
+  if (p.width < 1 || p.height < 1 || p.width > 16384 || p.height > 16384)
+    throw UsageError("--size " + std::to_string(p.width) + "x" + std::to_string(p.height) + ": out of range");
+  if (!(p.step > 0) || !std::isfinite(p.step)) throw UsageError("--step: must be a positive number");
+  if (!(p.ert > 0 && p.ert <= 1)) throw UsageError("--ert: must be in (0, 1]");
+  if (!(p.pixel_error > 0) || !std::isfinite(p.pixel_error)) throw UsageError("--pixel-error: must be positive");
+  if (p.max_passes < 1) throw UsageError("--max-passes: must be at least 1");
+  resize_outputs(p.width, p.height);
+  cam_ = cam;
+  p_ = p;
+  std::string key = tf_digest(tf);
+  if (!have_tf_ || key != tf_key_) {
+    reclassify(tf);
+    tf_key_ = key;
+  }
+  frame_started_ = true;
+  reset_rays_ = true;
+  image_dirty_ = layers_dirty_ = true;
+}
+
+void VulkanRenderer::write_uniforms() {
+  gpu::FrameUniforms u{};
+  CameraFrame cf = camera_frame(cam_);
+  VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
+  bool ortho = cam_.projection == Projection::Orthographic;
+  double tan_half = std::tan(cam_.fov_y * M_PI / 360.0);
+  u.eye = {float(cam_.eye.x), float(cam_.eye.y), float(cam_.eye.z), 0};
+  u.fwd = {float(cf.f.x), float(cf.f.y), float(cf.f.z), float(tan_half)};
+  u.right = {float(cf.r.x), float(cf.r.y), float(cf.r.z), float(double(p_.width) / p_.height)};
+  u.up = {float(cf.u.x), float(cf.u.y), float(cf.u.z), float(cam_.height)};
+  u.half_size = {float(geo.half.x), float(geo.half.y), float(geo.half.z), float(geo.delta)};
+  double lodf = ortho ? std::floor(std::log2(cam_.height * p_.pixel_error / (p_.height * geo.delta)))
+                      : 2.0 * tan_half * p_.pixel_error / p_.height / geo.delta;
+  u.params = {float(p_.step), float(p_.ert), float(lodf), 0};
+  auto r = cls_.tf.effective_range(info_.value_range);
+  double span = r[1] - r[0];
+  double vs = span != 0 ? vf_.scale / span : 0.0, vo = span != 0 ? (vf_.offset - r[0]) / span : 0.0;
+  double data_span = info_.value_range[1] - info_.value_range[0];
+  u.value_map = {float(vs), float(vo), float(1e-6 * std::abs(data_span) / vf_.scale), 0};
+  u.pool_inv = {1.0f / float(px_ * S_), 1.0f / float(py_ * S_), 1.0f / float(pz_ * S_), 0};
+  u.pool_slots = {int32_t(px_), int32_t(py_), int32_t(pz_), S_};
+  uint32_t flags = 0;
+  if (ortho) flags |= gpu::FRAME_ORTHO;
+  if (p_.shading) flags |= gpu::FRAME_SHADING;
+  if (p_.full_res) flags |= gpu::FRAME_FULL_RES;
+  if (p_.strategy == Strategy::Greedy) flags |= gpu::FRAME_GREEDY;
+  if (p_.debug == DebugView::Classification) flags |= gpu::FRAME_DEBUG_CLASS;
+  if (p_.debug == DebugView::Lod) flags |= gpu::FRAME_DEBUG_LOD;
+  u.image = {uint32_t(p_.width), uint32_t(p_.height), flags, 2 * pass_counter_};
+  u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, 0};
+  for (int L = 0; L < layout_.levels(); ++L) {
+    const LevelLayout& l = layout_.level(L);
+    u.levels[L].dims = {int32_t(l.dims[0]), int32_t(l.dims[1]), int32_t(l.dims[2]), 0};
+    u.levels[L].grid = {int32_t(l.grid[0]), int32_t(l.grid[1]), int32_t(l.grid[2]), int32_t(l.offset)};
+  }
+  std::memcpy(uniforms_.mapped(), &u, sizeof(u));
+}
+
+bool VulkanRenderer::pass(PassStats* stats) {
+  if (!frame_started_) throw UsageError("pass() before begin_frame()");
+  auto t_total = Clock::now();
+  PassStats ps;
+  ++pass_counter_;
+  auto t_cls = Clock::now();
+  apply_classifier_results();
+  ps.classify_ms += ms_since(t_cls);
+  write_uniforms();
+
+  auto t_ray = Clock::now();
+  ctx_.run_once([&](VkCommandBuffer cb) {
+    if (reset_rays_) vkCmdFillBuffer(cb, rays_.get(), 0, VK_WHOLE_SIZE, 0);
+    vkCmdFillBuffer(cb, hash_.get(), 0, VK_WHOLE_SIZE, 0);
+    vkCmdFillBuffer(cb, counters_.get(), 0, VK_WHOLE_SIZE, 0);
+    vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
+                       VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                       VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT);
+    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_.get());
+    vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_.get(), 0, 1, &dset_, 0, nullptr);
+    vkCmdDispatch(cb, (uint32_t(p_.width) + wg_x_ - 1) / wg_x_, (uint32_t(p_.height) + wg_y_ - 1) / wg_y_, 1);
+    vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
+                       VK_ACCESS_HOST_READ_BIT);
+  });
+  ps.raycast_ms = ms_since(t_ray);
+  reset_rays_ = false;
+  image_dirty_ = layers_dirty_ = true;
+  check_validation("raycast");
+
+  auto t_rb = Clock::now();
+  const auto* cnt = counters_.as<gpu::Counters>();
+  ps.samples = cnt->samples;
+  ps.requests_dropped = cnt->dropped;
+  ps.rays_finished = cnt->finished;
+  bool converged = cnt->unfinished == 0;
+  std::vector<uint32_t> keys;
+  const uint32_t* h = hash_.as<uint32_t>();
+  for (uint32_t i = 0; i < cfg_.hash_size; ++i)
+    if (h[i] != 0 && h[i] - 1 < layout_.total()) keys.push_back(h[i] - 1);
+  std::sort(keys.begin(), keys.end());
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  ps.bricks_requested = keys.size();
+  const uint32_t* use = slot_use_.as<uint32_t>();
+  uint64_t mark = 2ull * pass_counter_;
+  for (uint32_t s = 0; s < pool_.slots(); ++s) {
+    if (use[s] >= mark) ++ps.working_set_bricks;
+    pool_.touch(s, use[s]);
+  }
+  ps.working_set_bytes = ps.working_set_bricks * slot_bytes_;
+  ps.readback_ms = ms_since(t_rb);
+
+  if (!converged && !keys.empty()) {
+    // Slots filled in this round are marked past every use mark of this pass, so they stay.
+    pool_.begin_round(mark + 2);
+    page_in(std::move(keys), ps, false);
+  }
+  check_validation("paging");
+  ps.total_ms = ms_since(t_total);
+  if (stats) *stats = ps;
+  return converged;
+}
+
+void VulkanRenderer::check_validation(const char* where) {
+  auto msgs = ctx_.take_messages();
+  if (msgs.empty()) return;
+  std::string all = msgs[0];
+  if (msgs.size() > 1) all += " (and " + std::to_string(msgs.size() - 1) + " more)";
+  throw Error(std::string("vulkan ") + where + ": " + all);
+}
+
+const ImageRGBA& VulkanRenderer::image() const {
+  if (image_dirty_) {
+    if (image_.width != out_w_ || image_.height != out_h_) image_ = ImageRGBA(out_w_, out_h_);
+    std::memcpy(image_.rgba.data(), color_.mapped(), image_.rgba.size() * sizeof(float));
+    image_dirty_ = false;
+  }
+  return image_;
+}
+
+void VulkanRenderer::fill_layers() const {
+  if (!layers_dirty_) return;
+  size_t n = size_t(out_w_) * out_h_;
+  depth_.resize(n);
+  lod_.resize(n);
+  class_.resize(n);
+  const float* l = layers_.as<float>();
+  for (size_t i = 0; i < n; ++i) {
+    depth_[i] = l[4 * i];
+    lod_[i] = l[4 * i + 1];
+    class_[i] = l[4 * i + 2];
+  }
+  layers_dirty_ = false;
+}
+
+const std::vector<float>& VulkanRenderer::depth_layer() const { fill_layers(); return depth_; }
+const std::vector<float>& VulkanRenderer::lod_layer() const { fill_layers(); return lod_; }
+const std::vector<float>& VulkanRenderer::class_layer() const { fill_layers(); return class_; }
+
+}  // namespace
+
+std::unique_ptr<FrameRenderer> make_vulkan_renderer(std::shared_ptr<BrickSource> src, const RendererConfig& cfg) {
+  if (!src) throw UsageError("renderer: no brick source");
+  return std::make_unique<VulkanRenderer>(std::move(src), cfg);
+}
+
+}  // namespace gridleap

@@ -1,0 +1,119 @@
+// Written once, read by both the C++ host (server/render) and the GLSL compute shaders:
+// struct layouts, descriptor bindings, page-table and ray-state encodings. The C++ side checks
+// the layouts with static_asserts, so a field added on one side only fails the build.
+#ifndef GRIDLEAP_SHARED_H
+#define GRIDLEAP_SHARED_H
+
+#ifdef __cplusplus
+#include <cstddef>
+#include <cstdint>
+namespace gridleap::gpu {
+using uint = uint32_t;
+struct alignas(16) vec4 { float x, y, z, w; };
+struct alignas(16) ivec4 { int32_t x, y, z, w; };
+struct alignas(16) uvec4 { uint32_t x, y, z, w; };
+#define GLP_CONST(type, name, value) inline constexpr type name = value
+#else
+#define GLP_CONST(type, name, value) const type name = value
+#endif
+
+// ---- descriptor bindings (set 0); macros because GLSL layout(binding=) wants a literal --------
+#define BIND_FRAME 0      // uniform FrameUniforms
+#define BIND_PAGES 1      // buffer uint page[]: one word per brick of every level
+#define BIND_HASH 2       // buffer uint hash[]: missing-brick keys, 0 empty
+#define BIND_RAYS 3       // buffer RayState rays[]: per-pixel resume state
+#define BIND_COLOR 4      // buffer vec4 color[]: premultiplied (C, A) of this pass
+#define BIND_LAYERS 5     // buffer vec4 layers[]: depth, mean level, class, 0
+#define BIND_TF 6         // buffer vec4 tf[]: baked transfer function
+#define BIND_POOL 7       // sampler3D: the brick atlas
+#define BIND_SLOT_USE 8   // buffer uint slot_use[]: last pass mark per pool slot
+#define BIND_COUNTERS 9   // buffer Counters
+#define BINDING_COUNT 10
+
+// ---- page table words (paper section 3.3) ----------------------------------------------------
+// The top two bits say what the brick is; a resident brick keeps its pool slot in the rest.
+GLP_CONST(uint, PT_FLAG_MASK, 0xC0000000u);
+GLP_CONST(uint, PT_MISSING, 0x00000000u);     // not on the GPU (or not classified yet)
+GLP_CONST(uint, PT_EMPTY, 0x40000000u);       // transfer function gives zero opacity over it
+GLP_CONST(uint, PT_EMPTY_TREE, 0x80000000u);  // empty, and so are all its finer descendants
+GLP_CONST(uint, PT_RESIDENT, 0xC0000000u);    // in the pool; slot in PT_SLOT_MASK
+GLP_CONST(uint, PT_SLOT_MASK, 0x3FFFFFFFu);
+// Host-only detail of a missing word: its range is known and the TF makes it non-empty, so a
+// request loads it without asking the source for a range first. The GPU sees only "missing".
+GLP_CONST(uint, PT_MISSING_NONEMPTY, 0x00000001u);
+
+// ---- ray state flags -------------------------------------------------------------------------
+GLP_CONST(uint, RAY_FINISHED, 1u);     // nothing left to load: the colour is final
+GLP_CONST(uint, RAY_HAS_DEPTH, 2u);    // depth holds where A first reached 0.5
+GLP_CONST(uint, RAY_LEAPT, 4u);        // leapt over at least one empty brick
+GLP_CONST(uint, RAY_SAMPLED, 8u);      // sampled at least one non-empty brick
+GLP_CONST(uint, RAY_SATURATED, 16u);   // stopped by early ray termination
+
+// Classification codes of the class layer (FrameRenderer::class_layer).
+GLP_CONST(uint, CLASS_NONE, 0u);
+GLP_CONST(uint, CLASS_EMPTY, 1u);
+GLP_CONST(uint, CLASS_SATURATED, 2u);
+GLP_CONST(uint, CLASS_DENSE, 3u);
+
+// ---- frame flags -----------------------------------------------------------------------------
+GLP_CONST(uint, FRAME_ORTHO, 1u);
+GLP_CONST(uint, FRAME_SHADING, 2u);
+GLP_CONST(uint, FRAME_FULL_RES, 4u);
+GLP_CONST(uint, FRAME_GREEDY, 8u);
+GLP_CONST(uint, FRAME_DEBUG_CLASS, 16u);
+GLP_CONST(uint, FRAME_DEBUG_LOD, 32u);
+
+GLP_CONST(uint, MAX_LEVELS, 24u);
+GLP_CONST(uint, MAX_PROBES, 10u);   // hash-table probes before a request is dropped
+GLP_CONST(uint, TF_ENTRIES, 4096u); // baked transfer-function table
+GLP_CONST(uint, GHOST, 2u);         // ghost voxels per side of a render brick (trilinear + gradient)
+
+struct LevelInfo {
+  ivec4 dims;   // voxels per axis, w unused
+  ivec4 grid;   // bricks per axis, w = page-table offset of the level
+};
+
+struct FrameUniforms {
+  vec4 eye;        // xyz eye (perspective) or view centre (orthographic)
+  vec4 fwd;        // xyz f, w tan(fov_y/2)
+  vec4 right;      // xyz r, w aspect W/H
+  vec4 up;         // xyz u, w orthographic view height
+  vec4 half_size;  // xyz half of the world box, w reference step delta
+  vec4 params;     // x step (finest voxels), y ert, z LOD factor f/s0 (perspective) or lod (ortho), w unused
+  vec4 value_map;  // x, y: s = texel*x + y; z: gradient threshold (in texel units); w unused
+  vec4 pool_inv;   // xyz 1 / atlas texel dims, w unused
+  ivec4 pool_slots;// slots per atlas axis, w slot edge (b + 2g)
+  uvec4 image;     // x W, y H, z flags (FRAME_*), w pass mark (for slot_use)
+  uvec4 misc;      // x level count, y brick edge b, z hash size, w unused
+  LevelInfo levels[MAX_LEVELS];
+};
+
+struct RayState {
+  vec4 color;      // premultiplied (C, A) where the ray resumes
+  uint k;          // index of the next sample: t_k = t0 + (k + 0.5) * Delta
+  uint flags;      // RAY_*
+  float depth;     // where A first reached 0.5 (valid with RAY_HAS_DEPTH)
+  float lod_sum;   // sum of levels sampled so far
+  uint samples;    // samples taken so far
+  uint pad0, pad1, pad2;
+};
+
+struct Counters {
+  uint samples;      // samples taken this pass (summed per subgroup)
+  uint dropped;      // requests that found no free hash slot within MAX_PROBES
+  uint unfinished;   // rays that lacked data somewhere (0: converged)
+  uint finished;     // rays whose colour is final after this pass
+};
+
+#ifdef __cplusplus
+static_assert(sizeof(LevelInfo) == 32);
+static_assert(sizeof(FrameUniforms) == 11 * 16 + MAX_LEVELS * 32);
+static_assert(offsetof(FrameUniforms, levels) == 11 * 16);
+static_assert(offsetof(FrameUniforms, image) == 9 * 16);
+static_assert(sizeof(RayState) == 48);
+static_assert(offsetof(RayState, k) == 16 && offsetof(RayState, samples) == 32);
+static_assert(sizeof(Counters) == 16);
+}  // namespace gridleap::gpu
+#endif
+#undef GLP_CONST
+#endif

@@ -1,0 +1,24 @@
+#version 460
+// The ray-guided raycast of one pass (design reference Algorithm 1, rendering model sections
+// 4 and 5): one invocation per pixel, resuming where its ray first lacked data last pass.
+#extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
+#include "gridleap_shared.h"
+
+layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
+
+layout(std140, binding = BIND_FRAME) uniform FrameBlock { FrameUniforms fr; };
+layout(std430, binding = BIND_PAGES) readonly buffer Pages { uint page[]; };
+layout(std430, binding = BIND_HASH) coherent buffer Hash { uint hash_table[]; };
+layout(std430, binding = BIND_RAYS) buffer Rays { RayState rays[]; };
+layout(std430, binding = BIND_COLOR) writeonly buffer ColorOut { vec4 out_color[]; };
+layout(std430, binding = BIND_LAYERS) writeonly buffer LayersOut { vec4 out_layers[]; };
+layout(std430, binding = BIND_TF) readonly buffer Tf { vec4 tf[]; };
+layout(binding = BIND_POOL) uniform sampler3D pool;
+layout(std430, binding = BIND_SLOT_USE) coherent buffer SlotUse { uint slot_use[]; };
+layout(std430, binding = BIND_COUNTERS) coherent buffer CountersBlock { Counters counters; };
+
+float fetch_texel(vec3 p) { return textureLod(pool, p * fr.pool_inv.xyz, 0.0).r; }
+
+#include "raycast_body.glsl"

@@ -1,0 +1,251 @@
+// Body of the raycast, shared by the atlas-sampling shader variants.
+// Expects: fr, page[], hash_table[], rays[], out_color[], out_layers[], tf[], slot_use[],
+// counters, and float fetch_texel(vec3 atlas_texel_coord).
+
+uint mix_hash(uint key) {
+  key ^= key >> 16; key *= 0x7feb352du;
+  key ^= key >> 15; key *= 0x846ca68bu;
+  key ^= key >> 16;
+  return key;
+}
+
+// Lock-free set insert (design reference 5.3.1): linear probing with compare-and-swap, at most
+// MAX_PROBES slots; a request that finds none is dropped and asked again next pass.
+void report_missing(uint key) {
+  uint size = fr.misc.z;
+  uint h = mix_hash(key) % size;
+  for (uint i = 0u; i < MAX_PROBES; ++i) {
+    uint s = (h + i) % size;
+    uint cur = hash_table[s];
+    if (cur == key) return;
+    if (cur == 0u) {
+      uint prev = atomicCompSwap(hash_table[s], 0u, key);
+      if (prev == 0u || prev == key) return;
+    }
+  }
+  atomicAdd(counters.dropped, 1u);
+}
+
+ivec3 brick_at(int L, vec3 u) {
+  vec3 n = vec3(fr.levels[L].dims.xyz);
+  ivec3 bk = ivec3(floor(u * n / float(fr.misc.y)));
+  return clamp(bk, ivec3(0), fr.levels[L].grid.xyz - 1);
+}
+
+uint page_index(int L, ivec3 bk) {
+  ivec4 g = fr.levels[L].grid;
+  return uint(g.w) + uint(bk.x + g.x * (bk.y + g.y * bk.z));
+}
+
+// Where the ray (origin ou, direction du, both in texture space) leaves brick bk of level L.
+float brick_exit(int L, ivec3 bk, vec3 ou, vec3 du) {
+  vec3 n = vec3(fr.levels[L].dims.xyz);
+  float b = float(fr.misc.y);
+  vec3 lo = vec3(bk) * b / n;
+  vec3 hi = min(vec3(bk + 1) * b, n) / n;
+  vec3 far_plane = mix(lo, hi, greaterThan(du, vec3(0.0)));
+  vec3 t = (far_plane - ou) / du;
+  t = mix(t, vec3(3.0e38), lessThan(abs(du), vec3(1e-30)));
+  return min(t.x, min(t.y, t.z));
+}
+
+vec4 tf_lookup(float s) {
+  float x = s * float(TF_ENTRIES - 1u);
+  uint i = min(uint(x), TF_ENTRIES - 2u);
+  return mix(tf[i], tf[i + 1u], x - float(i));
+}
+
+float texel_at(vec3 slot_base, vec3 local) {
+  return fetch_texel(slot_base + local + float(GHOST) + 0.5);
+}
+
+void main() {
+  uvec2 pix = gl_GlobalInvocationID.xy;
+  uint W = fr.image.x, H = fr.image.y;
+  uint taken = 0u;
+  uint done = 0u;
+  if (pix.x < W && pix.y < H) {
+    uint idx = pix.y * W + pix.x;
+    RayState st = rays[idx];
+    uint flags = st.flags;
+    vec4 acc = st.color;
+    float depth = st.depth;
+    float lod_sum = st.lod_sum;
+    uint nsamp = st.samples;
+    uint fflags = fr.image.z;
+    int nl = int(fr.misc.x);
+    bool missed = false;
+    RayState resume = st;
+
+    if ((flags & RAY_FINISHED) == 0u) {
+      float x = 2.0 * (float(pix.x) + 0.5) / float(W) - 1.0;
+      float y = 1.0 - 2.0 * (float(pix.y) + 0.5) / float(H);
+      vec3 o, d;
+      if ((fflags & FRAME_ORTHO) != 0u) {
+        float hh = 0.5 * fr.up.w;
+        o = fr.eye.xyz + (x * fr.right.w * hh) * fr.right.xyz + (y * hh) * fr.up.xyz;
+        d = fr.fwd.xyz;
+      } else {
+        float th = fr.fwd.w;
+        o = fr.eye.xyz;
+        d = normalize(fr.fwd.xyz + (x * fr.right.w * th) * fr.right.xyz + (y * th) * fr.up.xyz);
+      }
+      vec3 hs = fr.half_size.xyz;
+      vec3 ou = (o + hs) / (2.0 * hs);
+      vec3 du = d / (2.0 * hs);
+      vec3 inv = 1.0 / mix(du, vec3(1e-30), lessThan(abs(du), vec3(1e-30)));
+      vec3 ta = -ou * inv, tb = (1.0 - ou) * inv;
+      vec3 tn = min(ta, tb), tx = max(ta, tb);
+      float t0 = max(max(tn.x, max(tn.y, tn.z)), 0.0);
+      float t1 = min(tx.x, min(tx.y, tx.z));
+      float Delta = fr.params.x * fr.half_size.w;
+      float ert = fr.params.y;
+      uint b = fr.misc.y;
+      uint mark = fr.image.w;
+      uint k = st.k;
+      uint last_key = 0u;
+      bool shading = (fflags & FRAME_SHADING) != 0u;
+
+      while (t1 > t0) {
+        float tk = t0 + (float(k) + 0.5) * Delta;
+        if (tk >= t1 || acc.a >= ert) break;
+        vec3 u = ou + tk * du;
+        int L = 0;
+        if ((fflags & FRAME_FULL_RES) == 0u) {
+          // Level for at most pixel_error pixels of error: floor(log2(f * depth / s0)).
+          float lf = (fflags & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * tk, 1e-30)));
+          L = clamp(int(lf), 0, nl - 1);
+        }
+        ivec3 bk = brick_at(L, u);
+        uint pi = page_index(L, bk);
+        uint w = page[pi];
+        float texit = brick_exit(L, bk, ou, du);
+        uint wf = w & PT_FLAG_MASK;
+        if (wf == PT_EMPTY || wf == PT_EMPTY_TREE) {
+          flags |= RAY_LEAPT;
+          k = max(k + 1u, uint(max(ceil((texit - t0) / Delta - 0.5), 0.0)));
+          continue;
+        }
+        int Ls = L;
+        ivec3 bks = bk;
+        uint ws = w;
+        float tend = texit;
+        if (wf == PT_MISSING) {
+          if (pi + 1u != last_key) {
+            report_missing(pi + 1u);
+            last_key = pi + 1u;
+          }
+          if (!missed) {
+            missed = true;
+            resume.color = acc; resume.k = k; resume.flags = flags;
+            resume.depth = depth; resume.lod_sum = lod_sum; resume.samples = nsamp;
+          }
+          // The finest coarser level that is on the GPU (the coarsest always is).
+          for (Ls = L + 1; Ls < nl; ++Ls) {
+            bks = brick_at(Ls, u);
+            uint pis = page_index(Ls, bks);
+            ws = page[pis];
+            if ((ws & PT_FLAG_MASK) != PT_MISSING) break;
+            if ((fflags & FRAME_GREEDY) != 0u) report_missing(pis + 1u);
+          }
+          uint wsf = ws & PT_FLAG_MASK;
+          if (Ls >= nl || wsf == PT_EMPTY_TREE) {
+            k = max(k + 1u, uint(max(ceil((texit - t0) / Delta - 0.5), 0.0)));
+            continue;
+          }
+          tend = min(texit, brick_exit(Ls, bks, ou, du));
+          if (wsf == PT_EMPTY) {
+            k = max(k + 1u, uint(max(ceil((tend - t0) / Delta - 0.5), 0.0)));
+            continue;
+          }
+        }
+        uint slot = ws & PT_SLOT_MASK;
+        // Marks tell the pager what this pass used; odd marks (used after the ray first lacked
+        // data) are bricks the next pass will need again.
+        uint m2 = mark + (missed ? 1u : 0u);
+        if (slot_use[slot] < m2) atomicMax(slot_use[slot], m2);
+        flags |= RAY_SAMPLED;
+
+        ivec4 ps = fr.pool_slots;
+        uint sxy = uint(ps.x * ps.y);
+        vec3 slot_base = vec3(float(slot % uint(ps.x)), float((slot / uint(ps.x)) % uint(ps.y)),
+                              float(slot / sxy)) * float(ps.w);
+        vec3 n = vec3(fr.levels[Ls].dims.xyz);
+        vec3 bo = vec3(bks) * float(b);
+        uint m = 1u << uint(Ls);
+        float aexp = fr.params.x * float(m);  // Delta_L / delta
+        float fb = float(b);
+        // The first sample belongs to this brick by construction; later ones while inside.
+        do {
+          float t = t0 + (float(k) + 0.5) * Delta;
+          vec3 uu = ou + t * du;
+          vec3 c = clamp(uu * n - 0.5, vec3(0.0), n - 1.0);
+          vec3 local = clamp(c - bo, vec3(-0.5), vec3(fb - 0.5));
+          float texel = texel_at(slot_base, local);
+          float s = clamp(texel * fr.value_map.x + fr.value_map.y, 0.0, 1.0);
+          vec4 c4 = tf_lookup(s);
+          nsamp += 1u;
+          lod_sum += float(Ls);
+          if (c4.a > 0.0) {
+            float alpha = 1.0 - pow(1.0 - min(c4.a, 1.0), aexp);
+            vec3 rgb = c4.rgb;
+            if (shading) {
+              vec3 g;
+              g.x = texel_at(slot_base, local + vec3(1, 0, 0)) - texel_at(slot_base, local - vec3(1, 0, 0));
+              g.y = texel_at(slot_base, local + vec3(0, 1, 0)) - texel_at(slot_base, local - vec3(0, 1, 0));
+              g.z = texel_at(slot_base, local + vec3(0, 0, 1)) - texel_at(slot_base, local - vec3(0, 0, 1));
+              g *= 0.5;
+              if (length(g) >= fr.value_map.z) {
+                vec3 gw = g * n / (2.0 * hs);
+                float nl_ = abs(dot(gw, d)) / length(gw);
+                rgb = rgb * (0.3 + 0.7 * nl_) + 0.2 * pow(nl_, 20.0);
+              }
+            }
+            acc.rgb += (1.0 - acc.a) * alpha * rgb;
+            acc.a += (1.0 - acc.a) * alpha;
+            if ((flags & RAY_HAS_DEPTH) == 0u && acc.a >= 0.5) {
+              depth = t;
+              flags |= RAY_HAS_DEPTH;
+            }
+          }
+          k += m;
+          if (acc.a >= ert) break;
+        } while (t0 + (float(k) + 0.5) * Delta < min(tend, t1));
+      }
+      if (acc.a >= ert) flags |= RAY_SATURATED;
+      taken = nsamp - st.samples;
+    }
+
+    uint cls = (flags & RAY_SATURATED) != 0u ? CLASS_SATURATED
+             : (flags & RAY_SAMPLED) != 0u ? CLASS_DENSE
+             : (flags & RAY_LEAPT) != 0u ? CLASS_EMPTY : CLASS_NONE;
+    float mean_lod = nsamp > 0u ? lod_sum / float(nsamp) : 0.0;
+    vec4 outc = acc;
+    if ((fflags & FRAME_DEBUG_CLASS) != 0u) {
+      outc = cls == CLASS_EMPTY ? vec4(0, 1, 0, 1) : cls == CLASS_SATURATED ? vec4(0, 0, 1, 1)
+           : cls == CLASS_DENSE ? vec4(1, 0, 0, 1) : vec4(0);
+    } else if ((fflags & FRAME_DEBUG_LOD) != 0u) {
+      float f = nl > 1 ? mean_lod / float(nl - 1) : 0.0;
+      outc = nsamp > 0u ? vec4(clamp(vec3(f, 1.0 - abs(2.0 * f - 1.0), 1.0 - f), 0.0, 1.0), 1.0) : vec4(0);
+    }
+    out_color[idx] = outc;
+    out_layers[idx] = vec4((flags & RAY_HAS_DEPTH) != 0u ? depth : uintBitsToFloat(0x7F800000u),
+                           mean_lod, float(cls), 0.0);
+    if (missed) {
+      rays[idx] = resume;
+    } else {
+      RayState fin;
+      fin.color = acc; fin.k = 0u; fin.flags = flags | RAY_FINISHED; fin.depth = depth;
+      fin.lod_sum = lod_sum; fin.samples = nsamp; fin.pad0 = 0u; fin.pad1 = 0u; fin.pad2 = 0u;
+      if ((st.flags & RAY_FINISHED) == 0u) rays[idx] = fin;
+      done = 1u;
+    }
+    if (missed) atomicAdd(counters.unfinished, 1u);
+  }
+  uint sum_taken = subgroupAdd(taken);
+  uint sum_done = subgroupAdd(done);
+  if (subgroupElect()) {
+    if (sum_taken > 0u) atomicAdd(counters.samples, sum_taken);
+    if (sum_done > 0u) atomicAdd(counters.finished, sum_done);
+  }
+}
