@@ -20,7 +20,7 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 // ---- descriptor bindings (set 0); macros because GLSL layout(binding=) wants a literal --------
 #define BIND_FRAME 0      // uniform FrameUniforms
 #define BIND_PAGES 1      // buffer uint page[]: one word per brick of every level
-#define BIND_HASH 2       // buffer uint hash[]: missing-brick keys, 0 empty
+#define BIND_HASH 2       // buffer uint hash[2 * size]: missing-brick keys, 0 empty; 2nd half: first misses
 #define BIND_RAYS 3       // buffer RayState rays[]: per-pixel resume state
 #define BIND_COLOR 4      // buffer vec4 color[]: premultiplied (C, A) of this pass
 #define BIND_LAYERS 5     // buffer vec4 layers[]: depth, mean level, class, 0

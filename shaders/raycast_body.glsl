@@ -10,12 +10,14 @@ uint mix_hash(uint key) {
 }
 
 // Lock-free set insert (design reference 5.3.1): linear probing with compare-and-swap, at most
-// MAX_PROBES slots; a request that finds none is dropped and asked again next pass.
-void report_missing(uint key) {
+// MAX_PROBES slots; a request that finds none is dropped and asked again next pass. The table
+// has two halves: `base` 0 for every request, hash size for the brick where a ray first lacked
+// data, which the pager loads first so that every pass moves some ray forward.
+void report_missing(uint key, uint base) {
   uint size = fr.misc.z;
   uint h = mix_hash(key) % size;
   for (uint i = 0u; i < MAX_PROBES; ++i) {
-    uint s = (h + i) % size;
+    uint s = base + (h + i) % size;
     uint cur = hash_table[s];
     if (cur == key) return;
     if (cur == 0u) {
@@ -131,10 +133,12 @@ void main() {
         uint ws = w;
         float tend = texit;
         if (wf == PT_MISSING) {
-          if (pi + 1u != last_key) {
-            report_missing(pi + 1u);
-            last_key = pi + 1u;
+          if (!missed) {
+            report_missing(pi + 1u, fr.misc.z);
+          } else if (pi + 1u != last_key) {
+            report_missing(pi + 1u, 0u);
           }
+          last_key = pi + 1u;
           if (!missed) {
             missed = true;
             resume.color = acc; resume.k = k; resume.flags = flags;
@@ -146,7 +150,7 @@ void main() {
             uint pis = page_index(Ls, bks);
             ws = page[pis];
             if ((ws & PT_FLAG_MASK) != PT_MISSING) break;
-            if ((fflags & FRAME_GREEDY) != 0u) report_missing(pis + 1u);
+            if ((fflags & FRAME_GREEDY) != 0u) report_missing(pis + 1u, 0u);
           }
           uint wsf = ws & PT_FLAG_MASK;
           if (Ls >= nl || wsf == PT_EMPTY_TREE) {

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <mutex>
 #include <string>
@@ -245,7 +246,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   uniforms_ = vk::Buffer(ctx_, sizeof(gpu::FrameUniforms), VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
   pages_ = vk::Buffer(ctx_, pt_bytes, storage, true);
   std::memset(pages_.mapped(), 0, pt_bytes);
-  hash_ = vk::Buffer(ctx_, uint64_t(cfg.hash_size) * 4, storage, true);
+  hash_ = vk::Buffer(ctx_, uint64_t(cfg.hash_size) * 8, storage, true);
   tf_buf_ = vk::Buffer(ctx_, gpu::TF_ENTRIES * 16, storage, true);
   std::memset(tf_buf_.mapped(), 0, gpu::TF_ENTRIES * 16);
   slot_use_ = vk::Buffer(ctx_, slots * 4, storage, true);
@@ -430,8 +431,6 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
   ps.classify_ms += ms_since(t_cls);
   if (todo.empty()) return;
 
-  // Coarse levels first: they are what most rays fall back on.
-  std::sort(todo.begin(), todo.end(), [](uint32_t a, uint32_t b) { return a > b; });
   if (!pin) todo.resize(std::min<size_t>(todo.size(), pool_.available()));
 
   CacheStats c0 = src_->cache_stats();
@@ -698,12 +697,23 @@ bool VulkanRenderer::pass(PassStats* stats) {
   ps.requests_dropped = cnt->dropped;
   ps.rays_finished = cnt->finished;
   bool converged = cnt->unfinished == 0;
-  std::vector<uint32_t> keys;
+  // Bricks where rays first lacked data go first (coarse levels first among them), then the rest.
   const uint32_t* h = hash_.as<uint32_t>();
-  for (uint32_t i = 0; i < cfg_.hash_size; ++i)
-    if (h[i] != 0 && h[i] - 1 < layout_.total()) keys.push_back(h[i] - 1);
-  std::sort(keys.begin(), keys.end());
-  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  auto collect = [&](uint32_t from, uint32_t to) {
+    std::vector<uint32_t> v;
+    for (uint32_t i = from; i < to; ++i)
+      if (h[i] != 0 && h[i] - 1 < layout_.total()) v.push_back(h[i] - 1);
+    std::sort(v.begin(), v.end(), std::greater<uint32_t>());
+    v.erase(std::unique(v.begin(), v.end()), v.end());
+    return v;
+  };
+  std::vector<uint32_t> keys = collect(cfg_.hash_size, 2 * cfg_.hash_size);
+  std::vector<uint32_t> rest = collect(0, cfg_.hash_size);
+  {
+    std::vector<uint32_t> firsts = keys;
+    for (uint32_t k : rest)
+      if (!std::binary_search(firsts.begin(), firsts.end(), k, std::greater<uint32_t>())) keys.push_back(k);
+  }
   ps.bricks_requested = keys.size();
   const uint32_t* use = slot_use_.as<uint32_t>();
   uint64_t mark = 2ull * pass_counter_;

@@ -46,7 +46,7 @@ FrameParams small(bool shading, bool full_res) {
 }
 
 std::shared_ptr<MemorySource> source(bool ranges = true) {
-  return std::make_shared<MemorySource>(Dims3{56, 44, 40}, std::array<double, 3>{1, 1, 1.25}, blobs, ranges);
+  return std::make_shared<MemorySource>(Dims3{56, 44, 40}, std::array<double, 3>{1, 1, 1.25}, blobs, ranges, 16);
 }
 
 TEST(VulkanRenderer, FullResMatchesModel) {
@@ -60,6 +60,103 @@ TEST(VulkanRenderer, FullResMatchesModel) {
       ImageRGBA ref = naive_render(*src, cam, test_tf(), p);
       double db = psnr_rgb8(c.last, ref);
       EXPECT_GE(db, 40.0) << "shading " << shading << " ortho " << (cam.projection == Projection::Orthographic);
+    }
+}
+
+TEST(VulkanRenderer, AdaptiveCloseToModelAndUsesCoarseLevels) {
+  auto src = source(false);
+  auto r = make_vulkan_renderer(src, vcfg(16));
+  for (const Camera& cam : {persp(), ortho()}) {
+    FrameParams p = small(true, false);
+    p.pixel_error = 3;
+    Converged c = run_frame(*r, cam, test_tf(), p);
+    ASSERT_TRUE(c.converged);
+    FrameParams pf = p;
+    pf.full_res = true;
+    ImageRGBA ref = naive_render(*src, cam, test_tf(), pf);
+    EXPECT_GE(psnr_rgb8(c.last, ref), 30.0);
+    double max_lod = 0;
+    for (float l : r->lod_layer()) max_lod = std::max(max_lod, double(l));
+    EXPECT_GT(max_lod, 0.5) << "an adaptive frame this coarse samples levels above 0";
+  }
+}
+
+TEST(VulkanRenderer, SameImageWhateverBricksStrategyPoolAndHash) {
+  auto src = std::make_shared<MemorySource>(Dims3{120, 90, 72}, std::array<double, 3>{1, 1, 1}, blobs, false, 32);
+  Camera cam = persp();
+  FrameParams p = small(true, true);
+  p.max_passes = 200;
+  ImageRGBA ref = naive_render(*src, cam, test_tf(), p);
+  struct Case {
+    int brick;
+    Strategy strategy;
+    uint64_t pool_mb;
+    uint32_t hash;
+  };
+  std::vector<ImageRGBA> images;
+  for (Case k : {Case{16, Strategy::Greedy, 16, 4096}, Case{32, Strategy::Greedy, 16, 4096},
+                 Case{64, Strategy::Greedy, 16, 4096}, Case{32, Strategy::Global, 16, 4096},
+                 Case{32, Strategy::Greedy, 1, 4096}, Case{16, Strategy::Global, 16, 8}}) {
+    RendererConfig cfg = vcfg(k.brick);
+    cfg.pool_mb = k.pool_mb;
+    cfg.hash_size = k.hash;
+    auto r = make_vulkan_renderer(src, cfg);
+    FrameParams q = p;
+    q.strategy = k.strategy;
+    Converged c = run_frame(*r, cam, test_tf(), q);
+    SCOPED_TRACE("brick " + std::to_string(k.brick) + " pool " + std::to_string(k.pool_mb) + " hash " +
+                 std::to_string(k.hash));
+    ASSERT_TRUE(c.converged) << c.passes << " passes";
+    EXPECT_GE(psnr_rgb8(c.last, ref), 40.0);
+    if (!images.empty()) EXPECT_GE(psnr_rgb8(c.last, images[0]), 40.0);
+    if (k.pool_mb == 1) EXPECT_GT(c.total.bricks_evicted, 0u) << "the pool must be smaller than the working set";
+    if (k.hash == 8) EXPECT_GT(c.total.requests_dropped, 0u) << "a tiny table drops requests";
+    images.push_back(c.last);
+  }
+}
+
+TEST(VulkanRenderer, ColdStartFirstPassIsWhole) {
+  auto src = source(false);
+  auto r = make_vulkan_renderer(src, vcfg(16));
+  FrameParams p = small(false, true);
+  Converged c = run_frame(*r, persp(), test_tf(), p);
+  ASSERT_TRUE(c.converged);
+  EXPECT_GT(c.passes, 1);
+  // Every ray the converged image needs was traced through the whole box in the first pass
+  // (from coarse data where fine data were missing): none is left unrendered.
+  size_t covered = 0, first_opaque = 0;
+  for (int y = 0; y < p.height; ++y)
+    for (int x = 0; x < p.width; ++x)
+      if (c.last.px(x, y)[3] > 0.02f) {
+        ++covered;
+        EXPECT_NE(c.first_class[size_t(y) * p.width + x], 0.0f) << "pixel " << x << "," << y;
+        if (c.first.px(x, y)[3] > 0.0f) ++first_opaque;
+      }
+  EXPECT_GT(covered, size_t(p.width * p.height / 10));
+  EXPECT_GT(first_opaque, covered * 8 / 10);
+  EXPECT_GE(psnr_rgb8(c.first, c.last), 15.0);
+}
+
+TEST(VulkanRenderer, NoSeamsAcrossManyBrickBoundaries) {
+  auto src = source(true);
+  auto r = make_vulkan_renderer(src, vcfg(16));
+  // Axis-aligned orthographic rays run along brick faces; the diagonal one crosses many.
+  Camera along;
+  along.eye = {0, 0, 2};
+  along.up = {0, 1, 0};
+  along.projection = Projection::Orthographic;
+  along.height = 0.9;
+  Camera diag;
+  diag.eye = {1.4, 1.3, 1.2};
+  diag.fov_y = 28;
+  for (const Camera& cam : {along, diag})
+    for (bool shading : {false, true}) {
+      FrameParams p = small(shading, true);
+      p.width = 96;
+      p.height = 72;
+      Converged c = run_frame(*r, cam, test_tf(), p);
+      ASSERT_TRUE(c.converged);
+      EXPECT_GE(psnr_rgb8(c.last, naive_render(*src, cam, test_tf(), p)), 40.0);
     }
 }
 
