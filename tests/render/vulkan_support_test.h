@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/camera.h"
+#include "core/error.h"
 #include "core/image.h"
 #include "core/levels.h"
 #include "core/tf.h"
