@@ -20,3 +20,6 @@ target_include_directories(gridleap_batch PUBLIC ${GRIDLEAP_ROOT}/server
   PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/gen)
 target_link_libraries(gridleap_batch PUBLIC gridleap_render gridleap_image gridleap_store gridleap_core
   PRIVATE OpenSSL::Crypto)
+# Frames are EXR files: what links batch (its tests read frames back) gets the OpenEXR headers.
+find_package(OpenEXR REQUIRED)
+target_link_libraries(gridleap_batch INTERFACE OpenEXR::OpenEXR)
