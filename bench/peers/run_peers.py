@@ -1,0 +1,139 @@
+#!/usr/bin/env python3
+"""gridleap next to VTK on one scene, alternating runs in one session; prints JSON.
+
+  bench/peers/run_peers.py --gridleap build/rel/server/cli/gridleap \
+      --source data/stores/mni152_t1.glstore --size 1920x1080 --frames 12 --reps 3
+
+Per renderer: time to the first image, median time per frame over a rotation, time to a
+converged frame, peak RSS, PSNR of frame 0 against gridleap's reference renderer (level 0,
+converged). The scene: the source's level 0 (dumped to raw by `gridleap bench render
+--dump-raw`), gridleap's rotation cameras, the same TF, viewport and step.
+"""
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.image as mpimg
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import scene  # noqa: E402
+
+
+def run_json(cmd):
+    """Runs cmd, returns (its JSON stdout, its peak RSS in MB from wait4, wall seconds)."""
+    t0 = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = p.communicate()
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} exited {p.returncode}: {err.strip()[-2000:]}")
+    return json.loads(out), wall
+
+
+def png_rgb8(path):
+    a = mpimg.imread(path)
+    if a.dtype != np.uint8:
+        a = np.round(a * 255).astype(np.uint8)
+    return a[..., :3]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--gridleap", default=os.environ.get("GRIDLEAP_BIN", "build/rel/server/cli/gridleap"))
+    ap.add_argument("--source", default="data/stores/mni152_t1.glstore")
+    ap.add_argument("--size", default="1920x1080")
+    ap.add_argument("--frames", type=int, default=12)
+    ap.add_argument("--step", type=float, default=0.5)
+    ap.add_argument("--reps", type=int, default=2)
+    ap.add_argument("--engine", default="vulkan", help="gridleap engine: vulkan | reference")
+    ap.add_argument("--mappers", default="fixed,gpu")
+    ap.add_argument("--tf")
+    ap.add_argument("--work", help="folder for the raw volume and images (default: a temp folder)")
+    ap.add_argument("--out", help="write the JSON here too")
+    a = ap.parse_args()
+    work = a.work or tempfile.mkdtemp(prefix="gridleap-peers-")
+    os.makedirs(work, exist_ok=True)
+    raw = os.path.join(work, "volume.raw")
+    tf_args = ["--tf", a.tf] if a.tf else []
+    log = lambda s: print("run_peers:", s, file=sys.stderr, flush=True)  # noqa: E731
+
+    info, _ = run_json([a.gridleap, "bench", "render", "--source", a.source, "--dump-raw", raw])
+    log(f"dumped {info['dims']} {info['dtype']} to {raw}")
+    ref_png = os.path.join(work, "reference.png")
+    log("gridleap reference renderer, frame 0, level 0")
+    ref, ref_wall = run_json([a.gridleap, "bench", "render", "--source", a.source, "--size", a.size,
+                              "--engine", "reference", "--full-res", "--frames", "1", "--scenario", "rotation",
+                              "--step", str(a.step), "--first-image", ref_png] + tf_args)
+    ref_img = png_rgb8(ref_png)
+
+    runs = {"gridleap-" + a.engine: [], **{"vtk-" + m: [] for m in a.mappers.split(",") if m}}
+    for rep in range(a.reps):
+        for name in runs:
+            png = os.path.join(work, f"{name}-{rep}.png")
+            try:
+                if name.startswith("gridleap"):
+                    j, wall = run_json([a.gridleap, "bench", "render", "--source", a.source, "--size", a.size,
+                                        "--engine", a.engine, "--frames", str(a.frames), "--scenario", "rotation",
+                                        "--step", str(a.step), "--first-image", png] + tf_args)
+                    s = j["scenarios"][0]["summary"]
+                    r = {"renderer": name, "first_image_ms": j["renderer_init_ms"] + s["first_image_ms"],
+                         "first_pass_ms": s["first_image_ms"], "renderer_init_ms": j["renderer_init_ms"],
+                         "converged_ms": s["first_converged_ms"], "median_frame_ms": s["median_frame_ms"],
+                         "median_warm_frame_ms": s["median_warm_frame_ms"], "peak_rss_mb": j["peak_rss_mb"],
+                         "all_converged": j["all_converged"], "machine": j["machine"]}
+                else:
+                    j, wall = run_json([sys.executable, os.path.join(HERE, "vtk_render.py"), "--raw", raw,
+                                        "--dims", *map(str, info["dims"]), "--dtype", info["dtype"],
+                                        "--value-range", *map(str, info["value_range"]),
+                                        "--mapper", name[4:], "--size", a.size, "--frames", str(a.frames),
+                                        "--step", str(a.step), "--png", png] + tf_args)
+                    r = j
+                r["psnr_vs_reference_db"] = scene.psnr_rgb8(png_rgb8(png), ref_img)
+                r["process_wall_s"] = wall
+                r["rep"] = rep
+            except Exception as e:  # a mapper that cannot run here is reported, not fatal
+                r = {"renderer": name, "rep": rep, "error": str(e)}
+            log(json.dumps({k: v for k, v in r.items() if k not in ("frame_ms", "machine")}))
+            runs[name].append(r)
+
+    def med(rs, key):
+        v = [r[key] for r in rs if key in r]
+        return statistics.median(v) if v else None
+
+    summary = {}
+    for name, rs in runs.items():
+        summary[name] = {k: med(rs, k) for k in ("first_image_ms", "median_frame_ms", "median_warm_frame_ms",
+                                                  "converged_ms", "peak_rss_mb", "psnr_vs_reference_db")}
+        errs = [r["error"] for r in rs if "error" in r]
+        if errs:
+            summary[name]["error"] = errs[0]
+    g = summary["gridleap-" + a.engine]
+    ratios = {}
+    for name, s in summary.items():
+        if name.startswith("vtk") and s.get("median_frame_ms") and g.get("median_warm_frame_ms"):
+            ratios[name] = {
+                "warm_frame_speedup": s["median_frame_ms"] / g["median_warm_frame_ms"],
+                "first_image_speedup": s["first_image_ms"] / g["first_image_ms"],
+                "converged_frame_speedup": s["converged_ms"] / g["converged_ms"],
+            }
+    out = {"bench": "peers", "source": a.source, "volume": info, "size": a.size, "frames": a.frames,
+           "step": a.step, "reps": a.reps, "engine": a.engine, "reference_wall_s": ref_wall,
+           "summary": summary, "ratios_vtk_over_gridleap": ratios, "runs": runs, "work": work}
+    text = json.dumps(out, indent=1)
+    print(text)
+    if a.out:
+        with open(a.out, "w") as f:
+            f.write(text + "\n")
+
+
+if __name__ == "__main__":
+    main()

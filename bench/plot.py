@@ -1,0 +1,197 @@
+#!/usr/bin/env python3
+"""Turns the JSON of `gridleap bench paper --out DIR` into PNG figures in DIR (or --png DIR).
+
+  python3 bench/plot.py DIR [--png OUTDIR]
+"""
+import argparse
+import json
+import math
+import os
+import sys
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+MB = 1 << 20
+
+
+def load(d, name):
+    p = os.path.join(d, name + ".json")
+    if not os.path.exists(p):
+        return None
+    with open(p) as f:
+        j = json.load(f)
+    if "error" in j:
+        print(f"plot: {name}: skipped, the study failed: {j['error']}", file=sys.stderr)
+        return None
+    return j
+
+
+def short(ds):
+    return ds.replace("procedural:", "").replace("?size=", " ").split("/")[-1]
+
+
+def table1(j, out):
+    rows = j["rows"]
+    dss = list(dict.fromkeys(r["dataset"] for r in rows))
+    bricks = sorted({r["brick"] for r in rows})
+    fig, ax = plt.subplots(figsize=(8, 4))
+    w = 0.8 / len(bricks)
+    for bi, b in enumerate(bricks):
+        ys = [next((r["summary"]["median_frame_ms"] for r in rows if r["dataset"] == d and r["brick"] == b), 0)
+              for d in dss]
+        ax.bar([i + bi * w for i in range(len(dss))], ys, w, label=f"{b}³")
+    ax.set_xticks([i + w * (len(bricks) - 1) / 2 for i in range(len(dss))], [short(d) for d in dss])
+    ax.set_ylabel("median ms per frame (rotation)")
+    ax.set_title("Table 1: per-frame time against brick size")
+    ax.legend(title="render brick")
+    fig.tight_layout()
+    fig.savefig(out)
+
+
+def fig4(j, out):
+    rows = j["rows"]
+    stages = ["raycast", "readback", "io", "decompress", "upload", "classify"]
+    labels = [f"{short(r['dataset'])}\n{r['mode']}" for r in rows]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    bottom = [0.0] * len(rows)
+    for s in stages:
+        ys = [r["summary"]["stages_ms"][s] for r in rows]
+        ax.bar(range(len(rows)), ys, bottom=bottom, label=s)
+        bottom = [b + y for b, y in zip(bottom, ys)]
+    ax.set_xticks(range(len(rows)), labels)
+    ax.set_ylabel("ms over the rotation")
+    ax.set_title("Figure 4: time per stage, native (32 on disk) vs rebricked (256 → 32)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out)
+
+
+def fig5(j, out):
+    fig, axs = plt.subplots(1, 2, figsize=(11, 4))
+    ax = axs[0]
+    for sc, mk in (("rotation", "o-"), ("zoom", "s--")):
+        for d in dict.fromkeys(r["dataset"] for r in j["by_brick"]):
+            rs = [r for r in j["by_brick"] if r["dataset"] == d and r["scenario"] == sc]
+            if rs:
+                ax.plot([r["brick"] for r in rs], [r["working_set_bytes_max"] / MB for r in rs], mk,
+                        label=f"{short(d)} {sc}")
+    data = {r["dataset"]: r["data_bytes"] for r in j["by_brick"]}
+    for d, b in data.items():
+        ax.axhline(b / MB, ls=":", c="grey")
+        ax.annotate(f"data {short(d)}", (ax.get_xlim()[0], b / MB), fontsize=7, color="grey")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("render brick edge")
+    ax.set_ylabel("working set, MiB (max over frames)")
+    ax.legend(fontsize=7)
+    ax = axs[1]
+    for d in dict.fromkeys(r["dataset"] for r in j["by_screen"]):
+        rs = [r for r in j["by_screen"] if r["dataset"] == d]
+        ax.plot([r["pixels"] for r in rs], [r["working_set_bytes_max"] / MB for r in rs], "o-", label=short(d))
+        ax.axhline(rs[0]["data_bytes"] / MB, ls=":", c="grey")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("screen pixels")
+    ax.set_ylabel("working set, MiB")
+    ax.legend(fontsize=7)
+    fig.suptitle("Figure 5: working set against brick size and screen size (dotted: data size)")
+    fig.tight_layout()
+    fig.savefig(out)
+
+
+def fig6_8(j, out):
+    rows = j["rows"]
+    Bs = sorted({r["disk_brick"] for r in rows})
+    fig, axs = plt.subplots(1, 3, figsize=(13, 4))
+    none = {r["disk_brick"]: r for r in rows if r["compression"] == "none"}
+    axs[0].plot(Bs, [100 * none[b]["ghost_overhead_analytic"] for b in Bs if b in none], "o-", label="ghosts (analytic, level 0)")
+    axs[0].plot(Bs, [100 * (none[b]["store_bytes"] / none[b]["raw_level0_bytes"] - 1) for b in Bs if b in none], "s--",
+                label="store / raw - 1 (uncompressed, all levels)")
+    axs[0].set_ylabel("overhead, %")
+    axs[0].set_title("Figure 6: size overhead")
+    for comp in ("none", "lz4", "zstd"):
+        rs = [r for r in rows if r["compression"] == comp]
+        axs[1].plot([r["disk_brick"] for r in rs], [r["io_ms"] for r in rs], "o-", label=f"{comp} I/O")
+        axs[1].plot([r["disk_brick"] for r in rs], [r["decompress_ms"] for r in rs], "x:", label=f"{comp} decode")
+        axs[2].plot([r["disk_brick"] for r in rs], [r["build_seconds"] for r in rs], "o-", label=comp)
+    axs[1].set_ylabel("ms over a cold zoom-in")
+    axs[1].set_title("Figure 7: I/O and decompression")
+    axs[2].set_ylabel("seconds")
+    axs[2].set_title("Figure 8: store build time")
+    for ax in axs:
+        ax.set_xscale("log", base=2)
+        ax.set_xlabel("disk brick edge")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out)
+
+
+def fig9(j, out):
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for r in j["rows"]:
+        ys = [60.0 if v == "inf" else v for v in r["psnr_vs_converged"]]
+        ax.plot(range(1, len(ys) + 1), ys, "o-", label=f"{r['strategy']} ({r['passes']} passes)")
+    ax.set_xlabel("pass")
+    ax.set_ylabel("PSNR against the converged frame, dB (60 = identical)")
+    ax.set_title("Figure 9: greedy vs global requests")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out)
+
+
+def tf_change(j, out):
+    fig, ax = plt.subplots(figsize=(6, 4))
+    names = ["after TF change (warm)", "cold start"]
+    ms = [j["after_change"]["wall_ms"], j["cold_start"]["wall_ms"] + j["cold_init_ms"]]
+    passes = [j["after_change"]["passes"], j["cold_start"]["passes"]]
+    bars = ax.bar(names, ms)
+    for b, p in zip(bars, passes):
+        ax.annotate(f"{p} passes", (b.get_x() + b.get_width() / 2, b.get_height()), ha="center", va="bottom")
+    ax.set_ylabel("ms to convergence")
+    ax.set_title("Transfer-function change against a cold start")
+    fig.tight_layout()
+    fig.savefig(out)
+
+
+def hash_size(j, out):
+    rows = j["rows"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    hs = [r["hash_size"] for r in rows]
+    ax.plot(hs, [r["requests_dropped"] for r in rows], "o-", label="requests dropped")
+    ax.set_xscale("log", base=2)
+    ax.set_xlabel("hash table entries")
+    ax.set_ylabel("requests dropped (frame total)")
+    ax2 = ax.twinx()
+    ax2.plot(hs, [r["passes"] for r in rows], "s--", c="C1", label="passes to convergence")
+    ax2.set_ylabel("passes")
+    ax.set_title("Hash-table size")
+    fig.legend(loc="upper right")
+    fig.tight_layout()
+    fig.savefig(out)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("dir")
+    ap.add_argument("--png", help="folder for the PNGs (default: DIR)")
+    a = ap.parse_args()
+    outdir = a.png or a.dir
+    os.makedirs(outdir, exist_ok=True)
+    made = []
+    for name, fn in (("table1", table1), ("fig4", fig4), ("fig5", fig5), ("fig6_8", fig6_8),
+                     ("fig9", fig9), ("tf_change", tf_change), ("hash_size", hash_size)):
+        j = load(a.dir, name)
+        if j is None:
+            continue
+        path = os.path.join(outdir, name + ".png")
+        fn(j, path)
+        plt.close("all")
+        made.append(path)
+    print(json.dumps({"figures": made}))
+    return 0 if made else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
