@@ -70,7 +70,35 @@ void validate_job_schema(const nlohmann::json& j, const std::string& where) {
     }
   }
   std::string msg = have ? best.description : "does not match the job schema";
-  throw UsageError(where + ": " + json_path(best.context) + ": " + msg);
+  std::string path = json_path(best.context);
+  // valijson words two common cases from the parent object; name the field itself instead.
+  auto quoted = [&](const std::string& needle) -> std::string {
+    if (msg.find(needle) == std::string::npos) return "";
+    auto q2 = msg.rfind('\'');
+    if (q2 == std::string::npos || q2 == 0) return "";
+    auto q1 = msg.rfind('\'', q2 - 1);
+    if (q1 == std::string::npos) return "";
+    return msg.substr(q1 + 1, q2 - q1 - 1);
+  };
+  std::string field;
+  if (!(field = quoted("Missing required property")).empty()) {
+    path = (path == "(top level)" ? "" : path + ".") + field;
+    msg = "required field is missing";
+  } else if (!(field = quoted("could not be validated using 'properties'")).empty()) {
+    path = (path == "(top level)" ? "" : path + ".") + field;
+    msg = "unknown field";
+  } else if (msg.find("not permitted by 'type'") != std::string::npos) {
+    std::string ptr;
+    for (const auto& c : best.context)
+      if (c != "<root>") ptr += "/" + (c.size() >= 2 && c.front() == '[' ? c.substr(1, c.size() - 2) : c);
+    std::string got;
+    try {
+      got = j.at(nlohmann::json::json_pointer(ptr)).type_name();
+    } catch (const nlohmann::json::exception&) {
+    }
+    msg = "wrong type" + (got.empty() ? std::string() : " (a " + got + ")") + ", see proto/batch-job.schema.json";
+  }
+  throw UsageError(where + ": " + path + ": " + msg);
 }
 
 std::vector<Camera> orbit_path(const Orbit& o) {
