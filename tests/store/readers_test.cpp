@@ -61,6 +61,7 @@ void expect_error(const std::function<void()>& f, const std::string& name,
     ADD_FAILURE() << "no error for " << name;
   } catch (const Error& e) {
     std::string m = e.what();
+    // SHOW_ERRORS=1 prints every message, to review their wording.
     if (std::getenv("SHOW_ERRORS")) std::fprintf(stderr, "ERR: %s\n", m.c_str());
     EXPECT_NE(m.find(name), std::string::npos) << m;
     EXPECT_EQ(m.find('\n'), std::string::npos) << m;
