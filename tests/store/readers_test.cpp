@@ -61,6 +61,7 @@ void expect_error(const std::function<void()>& f, const std::string& name,
     ADD_FAILURE() << "no error for " << name;
   } catch (const Error& e) {
     std::string m = e.what();
+    // SHOW_ERRORS=1 prints every message, to review their wording.
     if (std::getenv("SHOW_ERRORS")) std::fprintf(stderr, "ERR: %s\n", m.c_str());
     EXPECT_NE(m.find(name), std::string::npos) << m;
     EXPECT_EQ(m.find('\n'), std::string::npos) << m;
@@ -237,6 +238,9 @@ TEST(Nrrd, BadInputs) {
     std::string p = dir / "garbage.nrrd";
     write_file(p, "NRRD0004\ntype: ushort\ndimension: 3\nsizes: 6 5\nencoding: raw\n\nxxxx");
     expect_error([&] { open_volume(p, {}); }, p);
+    std::string t = dir / "cuthead.nrrd";  // ends inside the header
+    write_file(t, "NRRD0004\ntype: ushort\ndimension: 3\nsizes: 6 5 4\nendi");
+    expect_error([&] { open_volume(t, {}); }, t, {"header"});
     std::string q = dir / "notnrrd.nrrd";
     write_file(q, "hello world\n");
     expect_error([&] { open_volume(q, {}); }, q);
