@@ -22,20 +22,33 @@ function gridleapBin() {
 
 let server, url, browser;
 
-before(async () => {
+async function startServer(listen) {
   server = spawn(gridleapBin(), [
-    "serve", "--listen", "127.0.0.1:0", "--engine", "reference", "--threads", "2", "--pool-mb", "64",
+    "serve", "--listen", listen, "--engine", "reference", "--threads", "2", "--pool-mb", "64",
     "--procedural", "procedural:marschner-lobb?size=32", "--procedural", "procedural:mandelbulb?size=48",
   ], { stdio: ["ignore", "pipe", "inherit"], env: { ...process.env, ASAN_OPTIONS: process.env.ASAN_OPTIONS || "detect_leaks=0" } });
-  url = await new Promise((resolve, reject) => {
+  const proc = server;
+  return new Promise((resolve, reject) => {
     let out = "";
-    server.stdout.on("data", (d) => {
+    proc.stdout.on("data", (d) => {
       out += d;
       const m = out.match(/listening on (\S+)/);
       if (m) resolve(m[1]);
     });
-    server.on("exit", (code) => reject(new Error(`server exited ${code}: ${out}`)));
+    proc.on("exit", (code) => reject(new Error(`server exited ${code}: ${out}`)));
   });
+}
+
+async function stopServer() {
+  if (server && server.exitCode === null) {
+    const exited = new Promise((r) => server.on("exit", r));
+    server.kill("SIGTERM");
+    await exited;
+  }
+}
+
+before(async () => {
+  url = await startServer("127.0.0.1:0");
   browser = await chromium.launch({
     executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
     args: ["--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"],
@@ -44,11 +57,7 @@ before(async () => {
 
 after(async () => {
   await browser?.close();
-  if (server && server.exitCode === null) {
-    const exited = new Promise((r) => server.on("exit", r));
-    server.kill("SIGTERM");
-    await exited;
-  }
+  await stopServer();
 });
 
 async function openPage(dataset) {
@@ -142,4 +151,17 @@ test("two tabs stream at once", async () => {
   assert.ok(pa.lit > 0.01 && pb.lit > 0.01);
   assert.notEqual(pa.hash, pb.hash);
   await Promise.all([a.close(), b.close()]);
+});
+
+test("the page reconnects after the server restarts", async () => {
+  const page = await openPage("marschner-lobb");
+  await converged(page);
+  const framesBefore = await page.evaluate(() => window.gridleap.frames);
+  await stopServer();
+  await page.waitForFunction(() => !window.gridleap.connected, null, { timeout: 20000 });
+  url = await startServer(url.replace("http://", ""));
+  await page.waitForFunction((n) => window.gridleap.connected && window.gridleap.frames > n && window.gridleap.last.converged,
+    framesBefore, { timeout: 120000, polling: 100 });
+  assert.ok((await picture(page)).lit > 0.03);
+  await page.close();
 });
