@@ -30,7 +30,19 @@ function nextId() {
   if (state.sent.size > 256) state.sent.delete(state.sent.keys().next().value);
   return id;
 }
-function sendCamera(moving) { send(msg.camera(state.camera.toJSON(), nextId(), moving)); }
+// Pointer events can come far faster than frames (and than the server's message rate limit):
+// send at most one camera update per animation frame, the newest.
+let cameraPending = null;
+function sendCamera(moving) {
+  const first = cameraPending === null;
+  cameraPending = cameraPending === false ? false : moving;
+  if (!first) return;
+  requestAnimationFrame(() => {
+    const m = cameraPending;
+    cameraPending = null;
+    send(msg.camera(state.camera.toJSON(), nextId(), m));
+  });
+}
 function sendTf(tf) { send(msg.tf(tf, nextId())); }
 function sendViewport() {
   const dpr = window.devicePixelRatio || 1;

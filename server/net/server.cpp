@@ -187,8 +187,6 @@ void handle_render(const std::shared_ptr<Shared>& sh, const Request& req, Send s
   } catch (const UsageError& e) {
     return send(error_response(req, http::status::bad_request, "bad_request", e.what()));
   }
-  unsigned version = req.version();
-  bool keep = req.keep_alive();
   auto started = std::make_shared<Request>(req);  // headers for the answer
   started->body().clear();
   bool ok = sh->render.submit(std::move(rr), [send, started](RenderResult r) {
@@ -209,8 +207,6 @@ void handle_render(const std::shared_ptr<Shared>& sh, const Request& req, Send s
     res.prepare_payload();
     send(std::move(res));
   });
-  (void)version;
-  (void)keep;
   if (!ok)
     send(error_response(req, http::status::service_unavailable, "busy",
                         sh->draining ? "server shutting down" : "render queue full"));

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "client.h"
+#include "image/encode.h"
 #include "store/importer.h"
 #include "store/store_format.h"
 
@@ -230,6 +231,43 @@ TEST(CorruptStore, FrameFailsServerGoesOn) {
   s.send({{"type", "open"}, {"dataset", "good"}, {"id", 9}});
   s.converged_frame(9);
   EXPECT_EQ(http_get(port, "/livez").status, 200);
+  server.stop();
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServeProcess, RenderEndpointMatchesGridleapRender) {
+  // The same request through `gridleap render` and POST /api/v1/render gives the same picture.
+  auto dir = temp_dir("same_as_render");
+  json cam = {{"eye", {1.4, 0.6, 1.7}}, {"target", {0, 0, 0}}, {"up", {0, 1, 0}}, {"fov_y", 35}};
+  json tf = {{"colors", {{0, 0, 0, 1}, {1, 1, 0.5, 0}}}, {"opacity", {{0, 0}, {0.5, 0.2}, {1, 0.9}}}};
+  std::ofstream(dir / "cam.json") << cam.dump();
+  std::ofstream(dir / "tf.json") << tf.dump();
+  std::string out = (dir / "cli.png").string();
+  Child c;
+  spawn(c, {"render", "procedural:marschner-lobb?size=32", "-o", out, "--camera", (dir / "cam.json").string(),
+            "--tf", (dir / "tf.json").string(), "--size", "36x28", "--engine", "reference", "--shading"});
+  bool exited = false;
+  int status = wait_exit(c.pid, 120s, &exited);
+  ASSERT_TRUE(exited);
+  c.pid = -1;
+  ASSERT_EQ(WEXITSTATUS(status), 0) << read_all(c.err);
+  std::ifstream f(out, std::ios::binary);
+  std::vector<uint8_t> cli_png{std::istreambuf_iterator<char>(f), {}};
+
+  net::Server server(test_config());
+  server.start();
+  json req = {{"dataset", "marschner-lobb"}, {"camera", cam}, {"tf", tf}, {"width", 36}, {"height", 28},
+              {"shading", true}, {"format", "png"}};
+  auto r = http_request(server.port(), http::verb::post, "/api/v1/render", req.dump());
+  ASSERT_EQ(r.status, 200) << r.body;
+  int w1, h1, w2, h2;
+  auto a = decode_png_rgb8(cli_png, &w1, &h1);
+  auto b = decode_png_rgb8(std::vector<uint8_t>(r.body.begin(), r.body.end()), &w2, &h2);
+  EXPECT_EQ(w1, 36);
+  EXPECT_EQ(h1, 28);
+  EXPECT_EQ(w2, w1);
+  EXPECT_EQ(h2, h1);
+  EXPECT_EQ(a, b);
   server.stop();
   std::filesystem::remove_all(dir);
 }
