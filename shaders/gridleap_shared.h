@@ -24,11 +24,12 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 #define BIND_RAYS 3       // buffer RayState rays[]: per-pixel resume state
 #define BIND_COLOR 4      // buffer vec4 color[]: premultiplied (C, A) of this pass
 #define BIND_LAYERS 5     // buffer vec4 layers[]: depth, mean level, class, 0
-#define BIND_TF 6         // buffer vec4 tf[]: baked transfer function
+#define BIND_TF 6         // buffer vec4 tf[]: baked TF, alpha corrected for the step Delta
 #define BIND_POOL 7       // sampler3D: the brick atlas
 #define BIND_SLOT_USE 8   // buffer uint slot_use[]: last pass mark per pool slot
 #define BIND_COUNTERS 9   // buffer Counters
-#define BINDING_COUNT 10
+#define BIND_POOL_BUFFER 10  // buffer uint pool_words[]: the brick pool as a buffer (other mode)
+#define BINDING_COUNT 11
 
 // ---- page table words (paper section 3.3) ----------------------------------------------------
 // The top two bits say what the brick is; a resident brick keeps its pool slot in the rest.

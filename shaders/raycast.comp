@@ -1,5 +1,5 @@
 #version 460
-// The ray-guided raycast of one pass (design reference Algorithm 1, rendering model sections
+// The ray-guided raycast of one pass, sampling the brick pool as a 3D image (design reference Algorithm 1, rendering model sections
 // 4 and 5): one invocation per pixel, resuming where its ray first lacked data last pass.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
@@ -19,6 +19,9 @@ layout(binding = BIND_POOL) uniform sampler3D pool;
 layout(std430, binding = BIND_SLOT_USE) coherent buffer SlotUse { uint slot_use[]; };
 layout(std430, binding = BIND_COUNTERS) coherent buffer CountersBlock { Counters counters; };
 
-float fetch_texel(vec3 p) { return textureLod(pool, p * fr.pool_inv.xyz, 0.0).r; }
+// The pool as a 3D image atlas: hardware trilinear filtering (texel centres at +0.5).
+float sample_brick(uint slot, vec3 slot_base, vec3 p) {
+  return textureLod(pool, (slot_base + p + 0.5) * fr.pool_inv.xyz, 0.0).r;
+}
 
 #include "raycast_body.glsl"

@@ -1,6 +1,8 @@
 // Body of the raycast, shared by the atlas-sampling shader variants.
 // Expects: fr, page[], hash_table[], rays[], out_color[], out_layers[], tf[], slot_use[],
-// counters, and float fetch_texel(vec3 atlas_texel_coord).
+// counters, and float sample_brick(uint slot, vec3 slot_base, vec3 p): the trilinear value at
+// p = local brick coordinate + GHOST (voxel centres at integers) of the brick in `slot`, whose
+// first texel sits at slot_base in the atlas.
 
 uint mix_hash(uint key) {
   key ^= key >> 16; key *= 0x7feb352du;
@@ -57,9 +59,7 @@ vec4 tf_lookup(float s) {
   return mix(tf[i], tf[i + 1u], x - float(i));
 }
 
-float texel_at(vec3 slot_base, vec3 local) {
-  return fetch_texel(slot_base + local + float(GHOST) + 0.5);
-}
+#define texel_at(slot_base, local) sample_brick(slot, slot_base, (local) + float(GHOST))
 
 void main() {
   uvec2 pix = gl_GlobalInvocationID.xy;
@@ -177,7 +177,6 @@ void main() {
         vec3 n = vec3(fr.levels[Ls].dims.xyz);
         vec3 bo = vec3(bks) * float(b);
         uint m = 1u << uint(Ls);
-        float aexp = fr.params.x * float(m);  // Delta_L / delta
         float fb = float(b);
         // The first sample belongs to this brick by construction; later ones while inside.
         do {
@@ -191,7 +190,9 @@ void main() {
           nsamp += 1u;
           lod_sum += float(Ls);
           if (c4.a > 0.0) {
-            float alpha = 1.0 - pow(1.0 - min(c4.a, 1.0), aexp);
+            // The table holds opacity already corrected for Delta (model section 3); coarse
+            // levels step 2^L times further.
+            float alpha = m == 1u ? c4.a : 1.0 - pow(1.0 - min(c4.a, 1.0), float(m));
             vec3 rgb = c4.rgb;
             if (shading) {
               vec3 g;

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <cstdio>
 #include <cstring>
 #include <functional>
 #include <limits>
@@ -24,6 +25,7 @@
 #include "core/thread_pool.h"
 #include "core/volume.h"
 #include "gridleap_shared.h"
+#include "raycast_buffer_spv.h"
 #include "raycast_spv.h"
 #include "render/brick_pool.h"
 #include "render/page_table.h"
@@ -132,7 +134,9 @@ class VulkanRenderer final : public FrameRenderer {
   uint32_t wg_x_ = 8, wg_y_ = 8;
 
   vk::Context ctx_;
+  bool buffer_pool_ = false;  // pool in a storage buffer (manual trilinear) instead of the atlas
   vk::Image3D atlas_;
+  vk::Buffer pool_buf_;
   vk::USampler sampler_;
   vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, staging_;
   size_t staging_slots_ = 0;
@@ -210,6 +214,23 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   // The atlas: as cubic as the device's 3D image limit allows, holding pool_mb of slots.
   const auto& lim = ctx_.props().limits;
   uint64_t want = std::max<uint64_t>(1, (cfg.pool_mb << 20) / slot_bytes_);
+  // CPU drivers filter textures in software, several times slower than reading a buffer
+  // (docs/bench/render.md): there the pool is a storage buffer when it fits one binding.
+  bool fits_buffer = want * slot_bytes_ <= lim.maxStorageBufferRange;
+  buffer_pool_ = ctx_.props().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU && fits_buffer;
+  if (const char* m = std::getenv("GRIDLEAP_VK_POOL"); m && *m) {
+    std::string mode(m);
+    if (mode == "buffer") {
+      if (!fits_buffer)
+        throw UsageError("GRIDLEAP_VK_POOL=buffer: --pool-mb " + std::to_string(cfg.pool_mb) +
+                         " exceeds the device's storage buffer range");
+      buffer_pool_ = true;
+    } else if (mode == "image") {
+      buffer_pool_ = false;
+    } else {
+      throw UsageError("GRIDLEAP_VK_POOL: '" + mode + "' is neither image nor buffer");
+    }
+  }
   uint32_t max_per_axis = lim.maxImageDimension3D / uint32_t(S_);
   if (max_per_axis == 0) throw Error("vulkan: 3D images too small for bricks of " + std::to_string(b_));
   px_ = std::min<uint32_t>(max_per_axis, uint32_t(std::ceil(std::cbrt(double(want)))));
@@ -227,7 +248,11 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
     throw Error("vulkan: page table of " + std::to_string(layout_.total()) + " bricks exceeds the device's " +
                 std::to_string(lim.maxStorageBufferRange) + "-byte storage buffers; use a larger --brick");
 
-  atlas_ = vk::Image3D(ctx_, vf_.format, px_ * S_, py_ * S_, pz_ * S_);
+  if (buffer_pool_)
+    pool_buf_ = vk::Buffer(ctx_, slots * slot_bytes_, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+                           false);
+  else
+    atlas_ = vk::Image3D(ctx_, vf_.format, px_ * S_, py_ * S_, pz_ * S_);
   pool_ = BrickPool(uint32_t(slots));
   slot_range_.assign(slots, {0, 0});
 
@@ -260,7 +285,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   resize_outputs(1, 1);
 
   // The atlas starts readable by shaders; uploads move slots in and out of transfer layout.
-  ctx_.run_once([&](VkCommandBuffer cb) {
+  if (!buffer_pool_) ctx_.run_once([&](VkCommandBuffer cb) {
     VkImageMemoryBarrier ib{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
     ib.oldLayout = VK_IMAGE_LAYOUT_UNDEFINED;
     ib.newLayout = VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL;
@@ -283,8 +308,23 @@ VulkanRenderer::~VulkanRenderer() {
 void VulkanRenderer::create_pipeline() {
   VkDevice dev = ctx_.device();
   VkShaderModuleCreateInfo smi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
-  smi.codeSize = sizeof(raycast_spv);
-  smi.pCode = raycast_spv;
+  smi.codeSize = buffer_pool_ ? sizeof(raycast_buffer_spv) : sizeof(raycast_spv);
+  smi.pCode = buffer_pool_ ? raycast_buffer_spv : raycast_spv;
+  // Benchmarks of shader variants load SPIR-V from a file instead of the embedded one.
+  std::vector<uint32_t> file_spv;
+  if (const char* path = std::getenv("GRIDLEAP_VK_SPV"); path && *path) {
+    FILE* f = std::fopen(path, "rb");
+    if (!f) throw Error(std::string("GRIDLEAP_VK_SPV: cannot open ") + path);
+    std::fseek(f, 0, SEEK_END);
+    long n = std::ftell(f);
+    std::fseek(f, 0, SEEK_SET);
+    file_spv.resize(size_t(n) / 4);
+    size_t got = std::fread(file_spv.data(), 4, file_spv.size(), f);
+    std::fclose(f);
+    if (got != file_spv.size() || n % 4 != 0) throw Error(std::string("GRIDLEAP_VK_SPV: short SPIR-V file ") + path);
+    smi.codeSize = file_spv.size() * 4;
+    smi.pCode = file_spv.data();
+  }
   VkShaderModule sm = VK_NULL_HANDLE;
   GL_VK(vkCreateShaderModule(dev, &smi, nullptr, &sm));
   shader_ = vk::UShaderModule(dev, sm);
@@ -298,6 +338,8 @@ void VulkanRenderer::create_pipeline() {
     b.descriptorType = i == BIND_FRAME  ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER
                        : i == BIND_POOL ? VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER
                                         : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    // The layout holds both pool bindings; only the mode's one is written (and used).
+    if (i == (buffer_pool_ ? BIND_POOL : BIND_POOL_BUFFER)) continue;
     binds.push_back(b);
   }
   VkDescriptorSetLayoutCreateInfo dli{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
@@ -314,9 +356,9 @@ void VulkanRenderer::create_pipeline() {
   GL_VK(vkCreatePipelineLayout(dev, &pli, nullptr, &pl));
   playout_ = vk::UPipelineLayout(dev, pl);
 
-  uint32_t spec[2] = {wg_x_, wg_y_};
-  VkSpecializationMapEntry entries[2] = {{0, 0, 4}, {1, 4, 4}};
-  VkSpecializationInfo si{2, entries, sizeof(spec), spec};
+  uint32_t spec[3] = {wg_x_, wg_y_, uint32_t(vf_.bytes)};
+  VkSpecializationMapEntry entries[3] = {{0, 0, 4}, {1, 4, 4}, {2, 8, 4}};
+  VkSpecializationInfo si{buffer_pool_ ? 3u : 2u, entries, sizeof(spec), spec};
   VkComputePipelineCreateInfo cpi{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
   cpi.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
   cpi.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
@@ -373,9 +415,11 @@ void VulkanRenderer::update_descriptors() {
   set_buf(BIND_TF, tf_buf_);
   set_buf(BIND_SLOT_USE, slot_use_);
   set_buf(BIND_COUNTERS, counters_);
+  if (buffer_pool_) set_buf(BIND_POOL_BUFFER, pool_buf_);
   VkDescriptorImageInfo ii{sampler_.get(), atlas_.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
   std::vector<VkWriteDescriptorSet> writes;
   for (uint32_t b = 0; b < BINDING_COUNT; ++b) {
+    if (b == (buffer_pool_ ? BIND_POOL : BIND_POOL_BUFFER)) continue;
     VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
     w.dstSet = dset_;
     w.dstBinding = b;
@@ -456,6 +500,7 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
 
     auto t_up = Clock::now();
     std::vector<VkBufferImageCopy> regions;
+    std::vector<VkBufferCopy> buffer_regions;
     std::vector<std::pair<uint32_t, uint32_t>> words;
     for (size_t j = 0; j < n; ++j) {
       uint32_t i = todo[base + j];
@@ -474,6 +519,7 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
       }
       if (pin) pool_.pin(slot);
       slot_range_[slot] = ranges[j];
+      buffer_regions.push_back({j * slot_bytes_, uint64_t(slot) * slot_bytes_, slot_bytes_});
       VkBufferImageCopy r{};
       r.bufferOffset = j * slot_bytes_;
       r.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
@@ -483,7 +529,15 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
       words.push_back({i, empty ? gpu::PT_EMPTY : resident_word(slot)});
       ++ps.bricks_loaded;
     }
-    if (!regions.empty()) {
+    if (!regions.empty() && buffer_pool_) {
+      ctx_.run_once([&](VkCommandBuffer cb) {
+        vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT,
+                           VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT);
+        vkCmdCopyBuffer(cb, staging_.get(), pool_buf_.get(), uint32_t(buffer_regions.size()), buffer_regions.data());
+        vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
+                           VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+      });
+    } else if (!regions.empty()) {
       ctx_.run_once([&](VkCommandBuffer cb) {
         VkImageMemoryBarrier ib{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
         ib.oldLayout = VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL;
@@ -537,8 +591,6 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
   cls_.lo = r[0];
   cls_.hi = r[1];
   have_tf_ = true;
-  auto baked = tf.bake(int(gpu::TF_ENTRIES));
-  std::memcpy(tf_buf_.mapped(), baked.data(), baked.size() * 16);
 
   // Resident bricks and those read before are classified here from their known ranges (bounded
   // by what was loaded); everything else becomes missing until the background pass or a
@@ -619,6 +671,11 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
     reclassify(tf);
     tf_key_ = key;
   }
+  // Opacity per sample of spacing Delta = step * delta: alpha = 1 - (1 - a)^step (model section
+  // 3), baked once per frame so the shader needs no pow at level 0.
+  auto baked = tf.bake(int(gpu::TF_ENTRIES));
+  for (auto& e : baked) e[3] = float(1.0 - std::pow(1.0 - std::min(double(e[3]), 1.0), p.step));
+  std::memcpy(tf_buf_.mapped(), baked.data(), baked.size() * 16);
   frame_started_ = true;
   reset_rays_ = true;
   image_dirty_ = layers_dirty_ = true;
