@@ -15,19 +15,20 @@ uint mix_hash(uint key) {
 // MAX_PROBES slots; a request that finds none is dropped and asked again next pass. The table
 // has two halves: `base` 0 for every request, hash size for the brick where a ray first lacked
 // data, which the pager loads first so that every pass moves some ray forward.
-void report_missing(uint key, uint base) {
+// Returns false when the request was dropped.
+bool report_missing(uint key, uint base) {
   uint size = fr.misc.z;
   uint h = mix_hash(key) % size;
   for (uint i = 0u; i < MAX_PROBES; ++i) {
     uint s = base + (h + i) % size;
     uint cur = hash_table[s];
-    if (cur == key) return;
+    if (cur == key) return true;
     if (cur == 0u) {
       uint prev = atomicCompSwap(hash_table[s], 0u, key);
-      if (prev == 0u || prev == key) return;
+      if (prev == 0u || prev == key) return true;
     }
   }
-  atomicAdd(counters.dropped, 1u);
+  return false;
 }
 
 ivec3 brick_at(int L, vec3 u) {
@@ -66,6 +67,8 @@ void main() {
   uint W = fr.image.x, H = fr.image.y;
   uint taken = 0u;
   uint done = 0u;
+  uint drops = 0u;
+  uint unfinished = 0u;
   if (pix.x < W && pix.y < H) {
     uint idx = pix.y * W + pix.x;
     RayState st = rays[idx];
@@ -106,6 +109,10 @@ void main() {
       uint mark = fr.image.w;
       uint k = st.k;
       uint last_key = 0u;
+      // Once a probe sequence of the shared half failed, the table is (nearly) full: this ray
+      // stops probing it (its requests count as dropped), which keeps a flooded table cheap.
+      bool table_full = false;
+      uint last_up[4] = uint[4](0u, 0u, 0u, 0u);  // greedy: last key reported per level above
       bool shading = (fflags & FRAME_SHADING) != 0u;
 
       while (t1 > t0) {
@@ -134,9 +141,10 @@ void main() {
         float tend = texit;
         if (wf == PT_MISSING) {
           if (!missed) {
-            report_missing(pi + 1u, fr.misc.z);
+            if (!report_missing(pi + 1u, fr.misc.z)) drops += 1u;
           } else if (pi + 1u != last_key) {
-            report_missing(pi + 1u, 0u);
+            if (table_full) drops += 1u;
+            else if (!report_missing(pi + 1u, 0u)) { drops += 1u; table_full = true; }
           }
           last_key = pi + 1u;
           if (!missed) {
@@ -150,7 +158,13 @@ void main() {
             uint pis = page_index(Ls, bks);
             ws = page[pis];
             if ((ws & PT_FLAG_MASK) != PT_MISSING) break;
-            if ((fflags & FRAME_GREEDY) != 0u) report_missing(pis + 1u, 0u);
+            if ((fflags & FRAME_GREEDY) != 0u) {
+              int up = Ls - L - 1;
+              if (up < 4 && last_up[up] == pis + 1u) continue;
+              if (up < 4) last_up[up] = pis + 1u;
+              if (table_full) drops += 1u;
+              else if (!report_missing(pis + 1u, 0u)) { drops += 1u; table_full = true; }
+            }
           }
           uint wsf = ws & PT_FLAG_MASK;
           if (Ls >= nl || wsf == PT_EMPTY_TREE) {
@@ -168,7 +182,6 @@ void main() {
         // data) are bricks the next pass will need again.
         uint m2 = mark + (missed ? 1u : 0u);
         if (slot_use[slot] < m2) atomicMax(slot_use[slot], m2);
-        flags |= RAY_SAMPLED;
 
         ivec4 ps = fr.pool_slots;
         uint sxy = uint(ps.x * ps.y);
@@ -190,6 +203,7 @@ void main() {
           nsamp += 1u;
           lod_sum += float(Ls);
           if (c4.a > 0.0) {
+            flags |= RAY_SAMPLED;
             // The table holds opacity already corrected for Delta (model section 3); coarse
             // levels step 2^L times further.
             float alpha = m == 1u ? c4.a : 1.0 - pow(1.0 - min(c4.a, 1.0), float(m));
@@ -221,17 +235,21 @@ void main() {
       taken = nsamp - st.samples;
     }
 
+    // As the reference renderer: saturated, else met non-zero opacity, else crossed the box
+    // through nothing visible (leapt or sampled zero opacity), else took no sample.
     uint cls = (flags & RAY_SATURATED) != 0u ? CLASS_SATURATED
              : (flags & RAY_SAMPLED) != 0u ? CLASS_DENSE
-             : (flags & RAY_LEAPT) != 0u ? CLASS_EMPTY : CLASS_NONE;
+             : ((flags & RAY_LEAPT) != 0u || nsamp > 0u) ? CLASS_EMPTY : CLASS_NONE;
     float mean_lod = nsamp > 0u ? lod_sum / float(nsamp) : 0.0;
     vec4 outc = acc;
     if ((fflags & FRAME_DEBUG_CLASS) != 0u) {
       outc = cls == CLASS_EMPTY ? vec4(0, 1, 0, 1) : cls == CLASS_SATURATED ? vec4(0, 0, 1, 1)
            : cls == CLASS_DENSE ? vec4(1, 0, 0, 1) : vec4(0);
     } else if ((fflags & FRAME_DEBUG_LOD) != 0u) {
+      // Level 0 white (as the reference renderer paints it), through yellow to red at the
+      // coarsest level.
       float f = nl > 1 ? mean_lod / float(nl - 1) : 0.0;
-      outc = nsamp > 0u ? vec4(clamp(vec3(f, 1.0 - abs(2.0 * f - 1.0), 1.0 - f), 0.0, 1.0), 1.0) : vec4(0);
+      outc = nsamp > 0u ? vec4(1.0, clamp(1.0 - f, 0.0, 1.0), clamp(1.0 - 2.0 * f, 0.0, 1.0), 1.0) : vec4(0);
     }
     out_color[idx] = outc;
     out_layers[idx] = vec4((flags & RAY_HAS_DEPTH) != 0u ? depth : uintBitsToFloat(0x7F800000u),
@@ -245,12 +263,17 @@ void main() {
       if ((st.flags & RAY_FINISHED) == 0u) rays[idx] = fin;
       done = 1u;
     }
-    if (missed) atomicAdd(counters.unfinished, 1u);
+    if (missed) unfinished = 1u;
   }
+  // One atomic per subgroup and counter: all lanes hitting one address would serialise.
   uint sum_taken = subgroupAdd(taken);
   uint sum_done = subgroupAdd(done);
+  uint sum_drops = subgroupAdd(drops);
+  uint sum_unfinished = subgroupAdd(unfinished);
   if (subgroupElect()) {
     if (sum_taken > 0u) atomicAdd(counters.samples, sum_taken);
     if (sum_done > 0u) atomicAdd(counters.finished, sum_done);
+    if (sum_drops > 0u) atomicAdd(counters.dropped, sum_drops);
+    if (sum_unfinished > 0u) atomicAdd(counters.unfinished, sum_unfinished);
   }
 }

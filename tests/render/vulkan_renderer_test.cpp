@@ -57,7 +57,8 @@ TEST(VulkanRenderer, FullResMatchesModel) {
       FrameParams p = small(shading, true);
       Converged c = run_frame(*r, cam, test_tf(), p);
       ASSERT_TRUE(c.converged);
-      ImageRGBA ref = naive_render(*src, cam, test_tf(), p);
+      ImageRGBA ref = reference_render(src, cam, test_tf(), p);
+      EXPECT_GE(psnr_rgb8(naive_render(*src, cam, test_tf(), p), ref), 50.0) << "the two oracles agree";
       double db = psnr_rgb8(c.last, ref);
       EXPECT_GE(db, 40.0) << "shading " << shading << " ortho " << (cam.projection == Projection::Orthographic);
     }
@@ -86,7 +87,7 @@ TEST(VulkanRenderer, SameImageWhateverBricksStrategyPoolAndHash) {
   Camera cam = persp();
   FrameParams p = small(true, true);
   p.max_passes = 200;
-  ImageRGBA ref = naive_render(*src, cam, test_tf(), p);
+  ImageRGBA ref = reference_render(src, cam, test_tf(), p);
   struct Case {
     int brick;
     Strategy strategy;
@@ -156,7 +157,7 @@ TEST(VulkanRenderer, NoSeamsAcrossManyBrickBoundaries) {
       p.height = 72;
       Converged c = run_frame(*r, cam, test_tf(), p);
       ASSERT_TRUE(c.converged);
-      EXPECT_GE(psnr_rgb8(c.last, naive_render(*src, cam, test_tf(), p)), 40.0);
+      EXPECT_GE(psnr_rgb8(c.last, reference_render(src, cam, test_tf(), p)), 40.0);
     }
 }
 

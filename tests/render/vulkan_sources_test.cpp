@@ -1,6 +1,6 @@
 // The Vulkan renderer on the project's real brick sources: procedural fields (float32 and
 // uint8) and a store imported from a volume the test makes (int16, anisotropic), against the
-// naive level-0 raycaster of the test (which reads through read_box, not read_brick).
+// project's reference renderer (and the test's naive raycaster, which reads through read_box).
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -94,7 +94,8 @@ void check_source(std::shared_ptr<BrickSource> src, const TransferFunction& tf, 
       p.shading = shading;
       p.full_res = true;
       p.max_passes = 100;
-      ImageRGBA ref = naive_render(*src, cam, tf, p);
+      ImageRGBA ref = reference_render(src, cam, tf, p);
+      EXPECT_GE(psnr_rgb8(naive_render(*src, cam, tf, p), ref), 50.0) << "the two oracles agree";
       Converged full = run_frame(*r, cam, tf, p);
       ASSERT_TRUE(full.converged);
       EXPECT_GE(psnr_rgb8(full.last, ref), 40.0);

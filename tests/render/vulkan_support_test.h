@@ -18,6 +18,7 @@
 #include "core/tf.h"
 #include "core/volume.h"
 #include "render/frame_renderer.h"
+#include "render/reference_renderer.h"
 #include "render/vulkan_renderer.h"
 #include "store/brick_source.h"
 
@@ -228,6 +229,21 @@ inline Converged run_frame(FrameRenderer& r, const Camera& cam, const TransferFu
   }
   c.last = r.image();
   return c;
+}
+
+// The project's CPU reference renderer (the oracle of the issue), converged.
+inline ImageRGBA reference_render(std::shared_ptr<BrickSource> src, const Camera& cam, const TransferFunction& tf,
+                                  FrameParams p) {
+  RendererConfig cfg;
+  cfg.engine = Engine::Reference;
+  cfg.threads = 2;
+  cfg.pool_mb = 64;
+  auto r = make_reference_renderer(std::move(src), cfg);
+  p.full_res = true;
+  p.debug = DebugView::None;
+  Converged c = run_frame(*r, cam, tf, p);
+  GL_CHECK(c.converged);
+  return c.last;
 }
 
 // A smooth field with structure at several scales: two blobs and a shell.
