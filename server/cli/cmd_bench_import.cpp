@@ -109,6 +109,8 @@ nlohmann::json run_child(const BenchArgs& a, int64_t brick, const std::string& o
            {"output_bytes", r.output_bytes},
            {"bricks", r.bricks},
            {"rss_before_kb", before},
+           {"cpu_seconds", double(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+                               1e-6 * double(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec)},
            {"peak_rss_kb", ru.ru_maxrss}};
     } catch (const std::exception& e) {
       j = {{"error", e.what()}};
@@ -168,6 +170,7 @@ int run_bench(const BenchArgs& a) {
       results.push_back({{"brick", b},
                          {"seconds", secs},
                          {"mb_per_s", secs > 0 ? in_mb / secs : 0.0},
+                         {"cpu_seconds", c["cpu_seconds"]},
                          {"peak_rss_mb", c["peak_rss_kb"].get<double>() / 1024.0},
                          {"rss_before_mb", c["rss_before_kb"].get<double>() / 1024.0},
                          {"ghost_overhead_percent", overhead},

@@ -108,6 +108,9 @@ struct Context {
   Progress* progress = nullptr;
   std::vector<IndexEntry> entries;
   std::vector<size_t> level_first;
+  // Per worker: the cut brick and its compressed form at full bound. Shared by the levels,
+  // whose brick rows are encoded one at a time.
+  std::vector<std::vector<uint8_t>> raw, packed;
 };
 
 // Receives the z-slices of one level in order, cuts and encodes its disk bricks one brick row
@@ -132,7 +135,6 @@ class LevelStream {
     size_t nb = size_t(grid_[0] * grid_[1]);
     comp_.resize(nb);
     range_.resize(nb);
-    scratch_.resize(size_t(ctx.workers));
   }
 
   // A buffer for the next slice; push() takes it.
@@ -217,9 +219,13 @@ class LevelStream {
     auto work = [&](size_t w) {
       for (size_t i = w; i < nb; i += size_t(ctx_.workers)) {
         Dims3 sd;
-        cut(int64_t(i % size_t(grid_[0])), int64_t(i / size_t(grid_[0])), scratch_[w], sd);
-        minmax(dt, scratch_[w].data(), size_t(sd[0] * sd[1] * sd[2]), range_[i][0], range_[i][1]);
-        compress(codec, scratch_[w].data(), scratch_[w].size(), comp_[i]);
+        std::vector<uint8_t>& raw = ctx_.raw[w];
+        cut(int64_t(i % size_t(grid_[0])), int64_t(i / size_t(grid_[0])), raw, sd);
+        minmax(dt, raw.data(), size_t(sd[0] * sd[1] * sd[2]), range_[i][0], range_[i][1]);
+        compress(codec, raw.data(), raw.size(), ctx_.packed[w]);
+        // A row of compressed bricks holds what they need, not the bound; the buffers are
+        // reused from row to row.
+        comp_[i].assign(ctx_.packed[w].begin(), ctx_.packed[w].end());
       }
     };
     if (ctx_.pool)
@@ -262,7 +268,7 @@ class LevelStream {
   int64_t ring_base_ = 0, next_z_ = 0, next_row_ = 0;
   std::vector<uint8_t> pending_, coarse_;
   bool has_pending_ = false;
-  std::vector<std::vector<uint8_t>> comp_, scratch_;
+  std::vector<std::vector<uint8_t>> comp_;
   std::vector<std::array<double, 2>> range_;
 };
 
@@ -299,6 +305,8 @@ ImportResult import_volume(VolumeReader& reader, const ImportOptions& opts, cons
   if (threads > 1) pool = std::make_unique<ThreadPool>(threads - 1);
   ctx.pool = pool.get();
   ctx.workers = threads;
+  ctx.raw.resize(size_t(threads));
+  ctx.packed.resize(size_t(threads));
 
   OutFile out(out_path);
   ctx.out = &out;
