@@ -13,7 +13,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// Power-8 Mandelbulb escape count without trigonometry (the polynomial form of the
+// Power-8 Mandelbulb escape time without trigonometry (the polynomial form of the
 // spherical-coordinate iteration with y as the polar axis). The field spans [-1.2, 1.2]^3.
 constexpr int kBulbIterations = 10;
 constexpr double kBulbExtent = 1.2;
@@ -44,7 +44,10 @@ inline uint8_t mandelbulb(double px, double py, double pz) {
     y = py + ny;
     z = pz + nz;
   }
-  return it >= kBulbIterations ? 255 : uint8_t(it * 255 / kBulbIterations);
+  // Points that escape at once are empty space (0), so renders show the bulb and its nested
+  // escape-time shells rather than a haze filling the box.
+  if (it >= kBulbIterations) return 255;
+  return it <= 1 ? 0 : uint8_t((it - 1) * 255 / kBulbIterations);
 }
 
 // Marschner and Lobb (1994), fM = 6, alpha = 0.25, on [-1, 1]^3.

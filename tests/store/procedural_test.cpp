@@ -17,7 +17,8 @@ double ml(double x, double y, double z) {
 }
 
 // The power-8 Mandelbulb in spherical coordinates (y the polar axis), escape radius 2,
-// 10 iterations, on [-1.2, 1.2]^3: 255 inside, else 255 * (iterations before escape) / 10.
+// 10 iterations, on [-1.2, 1.2]^3: 255 inside, 0 where it escapes within one iteration, else
+// 255 * (iterations before escape - 1) / 10.
 int bulb(double px, double py, double pz) {
   double x = px, y = py, z = pz;
   int it = 0;
@@ -30,7 +31,7 @@ int bulb(double px, double py, double pz) {
     y = py + r8 * std::cos(theta);
     z = pz + r8 * std::sin(theta) * std::cos(phi);
   }
-  return it >= 10 ? 255 : it * 255 / 10;
+  return it >= 10 ? 255 : it <= 1 ? 0 : (it - 1) * 255 / 10;
 }
 
 double centre(int64_t i, int64_t n, double extent) { return ((i + 0.5) / double(n) * 2 - 1) * extent; }
@@ -67,7 +68,7 @@ TEST(Procedural, MandelbulbMatchesTheSphericalFormula) {
   EXPECT_EQ(info.dtype, DType::U8);
   EXPECT_EQ(info.value_range, (std::array<double, 2>{0, 255}));
   ASSERT_EQ(info.levels.size(), 3u);  // 96, 48, 24
-  size_t total = 0, differ = 0, inside = 0;
+  size_t total = 0, differ = 0, inside = 0, empty = 0;
   for (size_t L = 0; L < info.levels.size(); ++L) {
     Dims3 n = info.levels[L].dims;
     std::vector<uint8_t> got(size_t(n[0] * n[1] * n[2]));
@@ -80,12 +81,14 @@ TEST(Procedural, MandelbulbMatchesTheSphericalFormula) {
           ++total;
           differ += got[o] != e;
           inside += got[o] == 255;
+          empty += got[o] == 0;
         }
   }
   // Rounding differs between the two forms only where an orbit grazes the escape radius.
   EXPECT_LT(double(differ) / total, 0.002) << differ << " of " << total;
   EXPECT_GT(double(inside) / total, 0.05);  // the bulb fills a good part of the box
   EXPECT_LT(double(inside) / total, 0.6);
+  EXPECT_GT(double(empty) / total, 0.3);  // empty space around it
 }
 
 TEST(Procedural, RenderBricksAreClampedBoxes) {
