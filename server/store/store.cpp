@@ -195,9 +195,8 @@ void StoreSource::check_render_brick(int level, const Dims3& brick, int b, int g
   if (level < 0 || size_t(level) >= info_.levels.size())
     throw UsageError(store_.path() + ": level " + std::to_string(level) + " out of range (store has " +
                      std::to_string(info_.levels.size()) + " levels)");
-  if (b < 1 || b > info_.disk_brick || (b & (b - 1)) || info_.disk_brick % b)
-    throw UsageError(store_.path() + ": render brick " + std::to_string(b) +
-                     " must be a power of two dividing the disk brick " + std::to_string(info_.disk_brick));
+  // b <= B is the rebricking case; larger render bricks are assembled from several disk bricks.
+  if (b < 1 || b > 1024) throw UsageError(store_.path() + ": render brick " + std::to_string(b) + " not in 1..1024");
   if (g < 0 || g > 16) throw UsageError(store_.path() + ": ghost " + std::to_string(g) + " out of range");
   Dims3 gr = brick_grid(info_.levels[level].dims, b);
   for (int a = 0; a < 3; ++a)

@@ -1,5 +1,8 @@
 #include "store/importer.h"
 #include "store/store.h"
+#include <atomic>
+#include <thread>
+
 #include "store_test_util.h"
 
 using namespace gridleap;
@@ -74,8 +77,41 @@ TEST(Rebrick, SmallBricksFromDiskBricks128) {
   check_rebrick(DType::U8, {160, 136, 40}, 128, 2, {16, 32}, {1, 3}, 4);
 }
 
-TEST(Rebrick, RenderBrickEqualsDiskBrickSize) {
-  check_rebrick(DType::F32, {70, 40, 66}, 32, 1, {32}, {0, 1, 2}, 5);
+TEST(Rebrick, RenderBrickEqualsOrExceedsDiskBrickSize) {
+  check_rebrick(DType::F32, {70, 40, 66}, 32, 1, {32, 64}, {0, 2}, 5);
+}
+
+TEST(Rebrick, ConcurrentReadsThroughATinyCache) {
+  TempDir dir;
+  Vol v = random_volume(DType::I16, {90, 70, 50}, 8);
+  MemReader reader(v);
+  ImportOptions o;
+  o.brick = 32;
+  o.progress = false;
+  import_volume(reader, o, dir.file("c.glstore"));
+  // Room for about three decoded disk bricks: most reads miss and evict.
+  auto src = open_source(dir.file("c.glstore"), 3 * 34 * 34 * 34 * 2);
+  const int b = 16, g = 1, len = b + 2 * g;
+  Dims3 grid = brick_grid(v.dims, b);
+  std::vector<std::thread> ts;
+  std::atomic<int> bad{0};
+  for (int t = 0; t < 4; ++t)
+    ts.emplace_back([&, t] {
+      std::vector<uint8_t> got(size_t(len * len * len) * 2);
+      for (int64_t i = t; i < grid[0] * grid[1] * grid[2]; i += 2) {
+        Dims3 br{i % grid[0], (i / grid[0]) % grid[1], i / (grid[0] * grid[1])};
+        src->read_brick(0, br, b, g, got.data());
+        if (got != expected_brick(v, br, b, g)) ++bad;
+      }
+    });
+  for (auto& t : ts) t.join();
+  EXPECT_EQ(bad.load(), 0);
+  CacheStats s = src->cache_stats();
+  EXPECT_LE(s.bytes, s.capacity);
+  EXPECT_GT(s.evictions, 0u);
+  EXPECT_GT(s.misses, 0u);
+  EXPECT_GT(s.hits, 0u);
+  EXPECT_GT(s.io_ms + s.decompress_ms, 0.0);
 }
 
 TEST(Rebrick, BadRequestsAreUsageErrors) {
@@ -88,7 +124,7 @@ TEST(Rebrick, BadRequestsAreUsageErrors) {
   import_volume(reader, o, dir.file("b.glstore"));
   auto src = open_source(dir.file("b.glstore"));
   std::vector<uint8_t> buf(70 * 70 * 70);
-  EXPECT_THROW(src->read_brick(0, {0, 0, 0}, 64, 1, buf.data()), UsageError);  // b > B
+  EXPECT_THROW(src->read_brick(0, {0, 0, 0}, 0, 1, buf.data()), UsageError);   // no brick size
   EXPECT_THROW(src->read_brick(0, {3, 0, 0}, 16, 1, buf.data()), UsageError);  // outside the grid
   EXPECT_THROW(src->read_brick(9, {0, 0, 0}, 16, 1, buf.data()), UsageError);  // no such level
   EXPECT_THROW(src->read_box(0, {0, 0, 0}, {41, 1, 1}, buf.data()), UsageError);
