@@ -134,6 +134,7 @@ class Sampler {
   Sampler(BrickCache& cache, const Dims3& dims) : cache_(cache), b_(cache.brick()),
                                                   e_(cache.edge()) {
     for (int a = 0; a < 3; ++a) nmax_[a] = double(dims[a] - 1);
+    while ((1 << shift_) < b_) ++shift_;  // b is a power of two
   }
 
   // Makes the brick holding voxel floor(clamp(c)) current; returns the clamped c.
@@ -142,7 +143,7 @@ class Sampler {
     int64_t bi[3];
     for (int a = 0; a < 3; ++a) {
       cc[a] = std::clamp(c[a], 0.0, nmax_[a]);
-      bi[a] = int64_t(std::floor(cc[a])) / b_;
+      bi[a] = int64_t(cc[a]) >> shift_;  // cc >= 0: truncation is floor
     }
     if (!cur_ || bi[0] != cur_idx_[0] || bi[1] != cur_idx_[1] || bi[2] != cur_idx_[2]) {
       cur_ = cache_.get(bi[0], bi[1], bi[2]);
@@ -182,7 +183,7 @@ class Sampler {
 
  private:
   BrickCache& cache_;
-  int b_, e_;
+  int b_, e_, shift_ = 0;
   double nmax_[3];
   BrickPtr cur_;
   int64_t cur_idx_[3] = {-1, -1, -1};
@@ -340,6 +341,7 @@ class ReferenceRenderer final : public FrameRenderer {
     // Voxel units to world units per axis: a voxel of axis a is 2·half_a/n_a wide.
     const glm::dvec3 to_world = n / (2.0 * h);
     const glm::dvec3 l = -d;  // head light: l = h = -direction
+    const glm::dvec3 c_at0 = (o + h) / (2.0 * h) * n - 0.5, c_per_t = d / (2.0 * h) * n;
     double C[3] = {0, 0, 0}, A = 0;
     float depth = std::numeric_limits<float>::infinity();
     bool dense = false, saturated = false;
@@ -347,9 +349,8 @@ class ReferenceRenderer final : public FrameRenderer {
     for (;; ++k) {
       double t = t0 + (double(k) + 0.5) * delta_step;
       if (!(t < t1)) break;
-      glm::dvec3 p = o + t * d;
-      glm::dvec3 u = (p + h) / (2.0 * h);
-      glm::dvec3 c = u * n - 0.5;
+      // c = u·n − 0.5 with u = (o + t·d + h)/(2h), as one affine function of t.
+      glm::dvec3 c = c_at0 + t * c_per_t;
       glm::dvec3 cc = sm.bind(c);
       double s = normalise(sm.value(cc));
       double a = piecewise(tf_.opacity, s)[0];

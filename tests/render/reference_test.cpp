@@ -36,6 +36,7 @@ class FnSource final : public BrickSource {
   const SourceInfo& info() const override { return info_; }
   void read_brick(int level, const Dims3& brick, int b, int g, void* out) override {
     EXPECT_EQ(level, 0);
+    if (fail) throw Error("fn: read failed");
     ++bricks_read;
     int64_t e = b + 2 * g;
     size_t idx = 0;
@@ -57,6 +58,7 @@ class FnSource final : public BrickSource {
         for (int64_t x = lo[0]; x < hi[0]; ++x) store(out, idx++, f_(x, y, z));
   }
   std::atomic<uint64_t> bricks_read{0};
+  std::atomic<bool> fail{false};
 
  private:
   void store(void* out, size_t i, double v) const {
@@ -414,6 +416,20 @@ TEST(Reference, ReadsOnlyTheBricksRaysReach) {
   EXPECT_LE(src->bricks_read.load(), 4 * column);
   EXPECT_EQ(r.stats.total.bricks_loaded, src->bricks_read.load());
   EXPECT_GT(r.img.rgba[3], 0.0f);
+}
+
+TEST(Reference, ASourceErrorFailsThePassAndALaterFrameRetries) {
+  auto src = std::make_shared<FnSource>(Dims3{40, 40, 40}, [](auto, auto, auto) { return 0.5; });
+  RendererConfig cfg;
+  cfg.brick = 16;
+  cfg.threads = 3;
+  auto r = make_reference_renderer(src, cfg);
+  src->fail = true;
+  EXPECT_THROW(render_frame(*r, default_camera(), default_tf(), params(16, 16)), Error);
+  src->fail = false;
+  FrameStats st = render_frame(*r, default_camera(), default_tf(), params(16, 16));
+  EXPECT_TRUE(st.converged);
+  EXPECT_GT(r->image().rgba[(8 * 16 + 8) * 4 + 3], 0.0f);
 }
 
 TEST(Reference, ClassificationLayerAndDebugView) {
