@@ -272,6 +272,11 @@ Job parse_job(const nlohmann::json& j, const std::string& where, const std::stri
     cfg.device = get_or(o, "device", cfg.device);
     job.cache_mb = get_or<uint64_t>(o, "cache_mb", job.cache_mb);
   }
+  // The reference renderer converges in one pass whatever it held before; the Vulkan renderer's
+  // pass splits depend on what is resident, which can move a half-float result by one ulp.
+  job.reuse_renderer = cfg.engine == Engine::Reference;
+  if (j.contains("options") && j["options"].contains("reuse_renderer"))
+    job.reuse_renderer = j["options"]["reuse_renderer"].get<bool>();
 
   if (j.contains("tf") && j.contains("tf_keyframes"))
     throw UsageError(where + ": tf_keyframes: give either tf or tf_keyframes, not both");

@@ -25,6 +25,8 @@ struct Job {
   FrameParams params;
   RendererConfig config;
   uint64_t cache_mb = 1024;
+  // One renderer for all frames (see proto/batch-job.schema.json, options.reuse_renderer).
+  bool reuse_renderer = false;
   std::vector<std::pair<int, TransferFunction>> tf_keys;  // sorted by frame; empty: grey ramp
   std::vector<Camera> cameras;                            // one per frame
 

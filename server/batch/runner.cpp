@@ -199,7 +199,7 @@ RunResult run_batch(const Job& job, const RunOptions& opts) {
   }
 
   std::shared_ptr<BrickSource> src = opts.source ? opts.source : open_source(job.dataset, job.cache_mb << 20);
-  std::unique_ptr<FrameRenderer> renderer = make_renderer(src, job.config);
+  std::unique_ptr<FrameRenderer> renderer;
   const auto range = src->info().value_range;
   const std::string dataset_label = job.spec["dataset"].get<std::string>();
 
@@ -210,6 +210,12 @@ RunResult run_batch(const Job& job, const RunOptions& opts) {
     auto t0 = std::chrono::steady_clock::now();
     const Camera& cam = job.cameras[size_t(i)];
     TransferFunction tf = job.tf_at(i, range);
+    // A fresh renderer per frame makes each frame independent of the frames before it, so a
+    // resumed or sharded job writes the same bytes; the source (and its host cache) is shared.
+    if (!renderer || !job.reuse_renderer) {
+      renderer.reset();
+      renderer = make_renderer(src, job.config);
+    }
     FrameStats st = render_frame(*renderer, cam, tf, job.params);
     std::vector<uint8_t> bytes;
     if (job.format == ImageFormat::Exr) {

@@ -154,6 +154,22 @@ TEST(BatchRun, TwoShardsEqualOneRun) {
   fs::remove_all(dir);
 }
 
+// The Vulkan renderer's pass splits depend on what its pool holds, so batch gives every frame a
+// fresh renderer by default: a frame must not depend on the frames rendered before it.
+TEST(BatchRun, VulkanShardsEqualOneRun) {
+  fs::path dir = scratch("vulkan");
+  json j = json::parse(R"({"dataset": "procedural:mandelbulb?size=128", "width": 48, "height": 36,
+      "format": "exr", "options": {"engine": "vulkan", "pool_mb": 32},
+      "camera_path": {"orbit": {"frames": 4, "axis": [0, 0, 1], "elevation": 20, "distance": 2.2}}})");
+  fs::path job = dir / "job.json";
+  std::ofstream(job) << j.dump(1);
+  if (run_batch_bin(job, dir / "whole") != 0) GTEST_SKIP() << "the Vulkan engine cannot run here";
+  ASSERT_EQ(run_batch_bin(job, dir / "sharded", {"--shard", "1/2"}), 0);
+  ASSERT_EQ(run_batch_bin(job, dir / "sharded", {"--shard", "0/2"}), 0);
+  expect_same_frames(dir / "whole", dir / "sharded", 4);
+  fs::remove_all(dir);
+}
+
 TEST(BatchRun, BadShardAndForeignManifestAreRefused) {
   EXPECT_THROW(parse_shard("2/2"), UsageError);
   EXPECT_THROW(parse_shard("1"), UsageError);
