@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # One command: install what is missing, build with AddressSanitizer and UBSan (Debug), run every
-# test.
+# test (C++ suites, the Python client against a live server, the web client in headless Chromium).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 bash deploy/install.sh
+bash deploy/install-python.sh
+bash deploy/install-web.sh
 cmake --preset debug-asan >/dev/null
 cmake --build --preset debug-asan -j"$(nproc)"
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0}

@@ -4,7 +4,7 @@ function(gridleap_test_dir dir)
   if(NOT srcs)
     return()
   endif()
-  add_executable(test_${dir} ${srcs})
+  add_executable(test_${dir} ${srcs} ${GRIDLEAP_ROOT}/server/cli/lsan_suppressions.cpp)
   target_include_directories(test_${dir} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(test_${dir} PRIVATE GTest::gtest GTest::gtest_main ${ARGN})
   target_compile_definitions(test_${dir} PRIVATE
@@ -25,4 +25,22 @@ if(TARGET gridleap_store)
   gridleap_test_dir(cli gridleap_core gridleap_store)
 else()
   gridleap_test_dir(cli gridleap_core)
+endif()
+
+# The clients' suites run against the built binary: node's test runner (frame vectors and the
+# headless Chromium test) and pytest (Python client against a live server). deploy/test.sh
+# installs their needs first (deploy/install-web.sh, deploy/install-python.sh).
+if(EXISTS ${GRIDLEAP_ROOT}/client/web/tests/package.json)
+  find_program(NODE_EXE node REQUIRED)
+  add_test(NAME web_client COMMAND ${NODE_EXE} --test
+           WORKING_DIRECTORY ${GRIDLEAP_ROOT}/client/web/tests)
+  set_tests_properties(web_client PROPERTIES TIMEOUT 600
+    ENVIRONMENT "GRIDLEAP_BIN=$<TARGET_FILE:gridleap>")
+endif()
+if(EXISTS ${GRIDLEAP_ROOT}/client/python/pyproject.toml)
+  set(GRIDLEAP_PYENV ${GRIDLEAP_ROOT}/build/venv-python CACHE PATH "venv of the Python client's tests")
+  add_test(NAME python_client COMMAND ${GRIDLEAP_PYENV}/bin/python -m pytest -q -p no:cacheprovider
+           ${GRIDLEAP_ROOT}/client/python/tests)
+  set_tests_properties(python_client PROPERTIES TIMEOUT 600
+    ENVIRONMENT "GRIDLEAP_BIN=$<TARGET_FILE:gridleap>")
 endif()
