@@ -79,7 +79,9 @@ std::string make_store(Ctx& c, const std::string& spec, int64_t B, const std::st
   if (fs::exists(p) && !res) return p.string();
   fs::remove_all(p);
   ImportResult r;
-  if (spec.rfind("procedural:", 0) == 0) {
+  // Procedural fields and stores are read through their level 0; anything else is a volume file.
+  bool source = spec.rfind("procedural:", 0) == 0 || fs::path(spec).extension() == ".glstore";
+  if (source) {
     SourceReader reader(open_source(spec, 256ull << 20));
     r = import_volume(reader, o, p.string());
   } else {
@@ -196,7 +198,11 @@ nlohmann::json fig9(Ctx& c) {
     log(std::string("fig9 ") + name);
     FrameParams p = c.p;
     p.strategy = s;
-    auto r = make_renderer(src, config(c, 32));
+    // A table smaller than one pass's requests, as in the paper's figure: the strategies differ
+    // only in which requests win the table's slots.
+    RendererConfig cfg = config(c, 32);
+    cfg.hash_size = 128;
+    auto r = make_renderer(src, cfg);
     std::vector<ImageRGBA> imgs;
     FrameRecord f = timed_frame(*r, cam, default_tf(), p, &imgs);
     nlohmann::json psnr = nlohmann::json::array(), dropped = nlohmann::json::array();
@@ -205,7 +211,7 @@ nlohmann::json fig9(Ctx& c) {
       psnr.push_back(std::isfinite(v) ? nlohmann::json(v) : nlohmann::json("inf"));
       dropped.push_back(f.per_pass[i].requests_dropped);
     }
-    rows.push_back({{"strategy", name}, {"converged", f.converged}, {"passes", f.passes}, {"wall_ms", f.wall_ms},
+    rows.push_back({{"strategy", name}, {"hash_size", cfg.hash_size}, {"converged", f.converged}, {"passes", f.passes}, {"wall_ms", f.wall_ms},
                     {"psnr_vs_converged", psnr}, {"requests_dropped", dropped}});
   }
   return {{"study", "fig9"}, {"dataset", c.mandel},
