@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <chrono>
 #include <filesystem>
@@ -179,6 +180,20 @@ RunResult run_batch(const Job& job, const RunOptions& opts) {
       for (auto& f : m["frames"]) done[f["index"].get<int>()] = f.value("sha256", "");
     } else {
       write_manifest(opts.out_dir, fresh_manifest(job));
+    }
+    // A killed run leaves write_file_atomic's temporaries (".NAME.tmp.XXXXXX"). Frames of this
+    // shard are written by no one else, and the manifest only under the lock we hold.
+    for (const auto& e : fs::directory_iterator(opts.out_dir, ec)) {
+      std::string n = e.path().filename().string();
+      auto tmp = n.find(".tmp.");
+      if (n.size() < 2 || n[0] != '.' || tmp == std::string::npos) continue;
+      std::string target = n.substr(1, tmp - 1);
+      bool ours = target == kManifest;
+      if (!ours && target.rfind("frame_", 0) == 0) {
+        int idx = std::atoi(target.c_str() + 6);
+        ours = target == job.frame_name(idx) && opts.shard.owns(idx);
+      }
+      if (ours) fs::remove(e.path(), ec);
     }
     for (int i = 0; i < job.frames(); ++i) {
       if (!opts.shard.owns(i)) continue;

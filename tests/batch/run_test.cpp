@@ -135,8 +135,12 @@ TEST(BatchRun, KillAndResumeGivesTheSameFiles) {
   {
     std::ofstream(out / "frame_00000.exr", std::ios::binary | std::ios::trunc) << "garbage";
   }
+  // A temporary left by a killed write (whether or not the kill above left one).
+  std::ofstream(out / ".frame_00005.exr.tmp.AbC123") << "partial";
   ASSERT_EQ(run_batch_bin(job, out, {"--resume"}), 0);
   expect_same_frames(dir / "straight", out, 8);
+  for (const auto& e : fs::directory_iterator(out))
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
   fs::remove_all(dir);
 }
 
