@@ -162,6 +162,8 @@ RunResult run_batch(const Job& job, const RunOptions& opts) {
   auto t_start = std::chrono::steady_clock::now();
   RunResult res;
   res.frames_total = job.frames();
+  // Opened first, so a missing or corrupt dataset leaves no output folder behind.
+  std::shared_ptr<BrickSource> src = opts.source ? opts.source : open_source(job.dataset, job.cache_mb << 20);
   std::error_code ec;
   fs::create_directories(opts.out_dir, ec);
   if (ec) throw Error(opts.out_dir + ": cannot create the output folder: " + ec.message());
@@ -213,7 +215,6 @@ RunResult run_batch(const Job& job, const RunOptions& opts) {
     return res;
   }
 
-  std::shared_ptr<BrickSource> src = opts.source ? opts.source : open_source(job.dataset, job.cache_mb << 20);
   std::unique_ptr<FrameRenderer> renderer;
   const auto range = src->info().value_range;
   const std::string dataset_label = job.spec["dataset"].get<std::string>();
