@@ -197,7 +197,8 @@ TEST_F(ServerTest, RenderRejectsBadRequestsWithReasons) {
   expect(R"({"dataset": "../../etc/passwd"})", 400, "dataset");
   expect(R"({"dataset": "marschner-lobb", "camera": {"eye": [0,0,0]}})", 400, "coincide");
   expect(R"({"dataset": "marschner-lobb", "camera": {"eye": [0,0,2], "up": [0,0,0]}})", 400, "up");
-  expect(R"({"dataset": "marschner-lobb", "camera": {"eye": [0,0,1e999]}})", 400, "finite");
+  // JSON has no infinities or NaN: an overflowing number is malformed JSON.
+  expect(R"({"dataset": "marschner-lobb", "camera": {"eye": [0,0,1e999]}})", 400, "overflow");
   expect(R"({"dataset": "marschner-lobb", "camera": {"eye": [0,0,NaN]}})", 400, "malformed_json");
   expect(R"({"dataset": "marschner-lobb", "tf": {"colors": [[1,0,0,0],[0,1,1,1]], "opacity": [[0,0],[1,1]]}})", 400,
          "sorted");
@@ -246,8 +247,7 @@ TEST_F(ServerTest, StreamConvergesToTheReferenceImage) {
 TEST_F(ServerTest, CameraChangeMidRefinementRestartsFromThePool) {
   StreamClient c(port_);
   c.start("mandelbulb", 64, 64);
-  // The first pass of the first frame, then a new view before it converges.
-  c.read_until([](const Message& m) { return m.binary; });
+  // A new view while the first frame is still being made (its first pass is under way).
   Camera cam = orbit(2.0, 1.8);
   c.send({{"type", "camera"}, {"camera", camera_json(cam)}, {"id", 7}, {"moving", false}});
   std::vector<Message> seen;
@@ -335,7 +335,7 @@ TEST_F(ServerTest, BadStreamInputGetsErrorsAndTheSessionGoesOn) {
   c.send({{"type", "camera"}, {"camera", {{"eye", {0, 0, 2}}, {"up", {0, 0, 1}}}}});
   c.expect_error("bad_camera");
   c.send_text(R"({"type":"camera","camera":{"eye":[0,0,1e999]}})");
-  c.expect_error("bad_camera");
+  c.expect_error("malformed_json");
   c.send_text(R"({"type":"camera","camera":{"eye":[0,0,NaN]}})");
   c.expect_error("malformed_json");
   c.send({{"type", "tf"}, {"tf", {{"colors", {{0.5, 0, 0, 0}, {0.2, 1, 1, 1}}}, {"opacity", {{0, 0}, {1, 1}}}}}});
