@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <chrono>
 #include <filesystem>
@@ -161,6 +162,8 @@ RunResult run_batch(const Job& job, const RunOptions& opts) {
   auto t_start = std::chrono::steady_clock::now();
   RunResult res;
   res.frames_total = job.frames();
+  // Opened first, so a missing or corrupt dataset leaves no output folder behind.
+  std::shared_ptr<BrickSource> src = opts.source ? opts.source : open_source(job.dataset, job.cache_mb << 20);
   std::error_code ec;
   fs::create_directories(opts.out_dir, ec);
   if (ec) throw Error(opts.out_dir + ": cannot create the output folder: " + ec.message());
@@ -180,6 +183,20 @@ RunResult run_batch(const Job& job, const RunOptions& opts) {
     } else {
       write_manifest(opts.out_dir, fresh_manifest(job));
     }
+    // A killed run leaves write_file_atomic's temporaries (".NAME.tmp.XXXXXX"). Frames of this
+    // shard are written by no one else, and the manifest only under the lock we hold.
+    for (const auto& e : fs::directory_iterator(opts.out_dir, ec)) {
+      std::string n = e.path().filename().string();
+      auto tmp = n.find(".tmp.");
+      if (n.size() < 2 || n[0] != '.' || tmp == std::string::npos) continue;
+      std::string target = n.substr(1, tmp - 1);
+      bool ours = target == kManifest;
+      if (!ours && target.rfind("frame_", 0) == 0) {
+        int idx = std::atoi(target.c_str() + 6);
+        ours = target == job.frame_name(idx) && opts.shard.owns(idx);
+      }
+      if (ours) fs::remove(e.path(), ec);
+    }
     for (int i = 0; i < job.frames(); ++i) {
       if (!opts.shard.owns(i)) continue;
       auto it = done.find(i);
@@ -198,7 +215,6 @@ RunResult run_batch(const Job& job, const RunOptions& opts) {
     return res;
   }
 
-  std::shared_ptr<BrickSource> src = opts.source ? opts.source : open_source(job.dataset, job.cache_mb << 20);
   std::unique_ptr<FrameRenderer> renderer;
   const auto range = src->info().value_range;
   const std::string dataset_label = job.spec["dataset"].get<std::string>();
