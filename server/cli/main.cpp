@@ -48,15 +48,19 @@ int main(int argc, char** argv) {
   }
   for (auto& [sub, run] : runners) {
     if (!sub->parsed()) continue;
+    // "bench render" rather than "render": errors name the command as the user typed it.
+    std::string name = sub->get_name();
+    for (auto* p = sub->get_parent(); p && p != &app; p = p->get_parent())
+      name = p->get_name() + " " + name;
     try {
       return run();
     } catch (const Error& e) {
-      std::fprintf(stderr, "gridleap %s: %s\n", sub->get_name().c_str(), e.what());
+      std::fprintf(stderr, "gridleap %s: %s\n", name.c_str(), e.what());
       return e.exit_code();
     } catch (const CLI::ParseError& e) {
       return app.exit(e) == 0 ? 0 : 2;
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "gridleap %s: %s\n", sub->get_name().c_str(), e.what());
+      std::fprintf(stderr, "gridleap %s: %s\n", name.c_str(), e.what());
       return 1;
     }
   }
