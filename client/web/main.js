@@ -44,9 +44,13 @@ function sendCamera(moving) {
   });
 }
 function sendTf(tf) { send(msg.tf(tf, nextId())); }
-function sendViewport() {
+let lastViewport = "";
+function sendViewport(force) {
   const dpr = window.devicePixelRatio || 1;
   const w = Math.max(1, Math.round(view.clientWidth)), h = Math.max(1, Math.round(view.clientHeight));
+  const key = `${w}x${h}@${dpr}`;
+  if (key === lastViewport && force !== true) return; // the observer also fires with no change
+  lastViewport = key;
   view.width = Math.round(w * dpr);
   view.height = Math.round(h * dpr);
   send(msg.viewport(Math.min(w, 8192), Math.min(h, 8192), dpr, nextId()));
@@ -101,7 +105,7 @@ function onText(m) {
       state.connected = true;
       state.welcome = m;
       statusLine.textContent = "";
-      sendViewport();
+      sendViewport(true);
       send(msg.options({ shading: state.shading, quality: { moving: 60, still: 90 }, still_format: "png" }));
       send(msg.tf(tfEditor.tf(), nextId()));
       send(msg.camera(state.camera.toJSON(), nextId(), false));

@@ -99,9 +99,9 @@ test("page loads and streams a picture that is not blank", async () => {
   assert.ok(p.lit > 0.03, `only ${(100 * p.lit).toFixed(1)}% of the canvas lit`);
   const options = await page.$$eval("#dataset option", (os) => os.map((o) => o.value));
   assert.ok(options.includes("mandelbulb") && options.includes("marschner-lobb"));
-  const overlay = await page.textContent("#overlay");
-  assert.match(overlay, /fps/);
-  assert.match(overlay, /converged/);
+  // The overlay shows the figures of the newest still.
+  await page.waitForFunction(() => /fps/.test(document.getElementById("overlay").textContent) &&
+    /converged/.test(document.getElementById("overlay").textContent), null, { timeout: 60000 });
   await page.close();
 });
 
