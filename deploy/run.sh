@@ -7,7 +7,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 bash deploy/install.sh
 cmake --preset release >/dev/null
-cmake --build --preset release -j"$(nproc)"
+cmake --build --preset release -j"$(nproc)" --target gridleap
 bash deploy/demo-data.sh
 bin=$root/build/release/server/cli/gridleap
 for s in data/stores/*.glstore; do
