@@ -337,6 +337,13 @@ bool RenderService::step_http(HttpJob& h) {
 void RenderService::loop() {
   size_t rr = 0;  // rotates who goes first among equals
   for (;;) {
+    // Snapshot the wake counter before scanning: an update that lands during the scan then
+    // leaves events != seen, so the idle wait below returns at once instead of sleeping on it.
+    uint64_t seen;
+    {
+      std::lock_guard wl(wake_->mu);
+      seen = wake_->events;
+    }
     std::vector<std::shared_ptr<StreamJob>> jobs;
     {
       std::lock_guard lk(mu_);
@@ -370,18 +377,13 @@ void RenderService::loop() {
                   jobs_.end());
     }
     if (fresh.empty() && rest.empty() && http_active_.empty()) {
-      std::unique_lock lk(wake_->mu);
-      uint64_t seen = wake_->events;
-      // Re-check under the wake lock so an update between the scan and here is not lost.
-      lk.unlock();
       bool pending = false;
       {
         std::lock_guard jl(mu_);
         pending = stop_ || !http_queue_.empty();
       }
-      lk.lock();
-      if (!pending && wake_->events == seen)
-        wake_->cv.wait_until(lk, deadline, [&] { return wake_->events != seen; });
+      std::unique_lock lk(wake_->mu);
+      if (!pending) wake_->cv.wait_until(lk, deadline, [&] { return wake_->events != seen; });
       continue;
     }
     // Interaction first, then one refinement pass each, rotating the order.
