@@ -12,15 +12,6 @@
 namespace gridleap::test {
 namespace {
 
-RendererConfig vcfg(int brick) {
-  RendererConfig c;
-  c.brick = brick;
-  c.validation = true;
-  c.pool_mb = 16;
-  c.threads = 2;
-  return c;
-}
-
 Camera persp() {
   Camera c;
   c.eye = {1.3, 0.7, 1.5};

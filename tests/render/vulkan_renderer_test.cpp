@@ -7,15 +7,6 @@
 namespace gridleap::test {
 namespace {
 
-RendererConfig vcfg(int brick = 32) {
-  RendererConfig c;
-  c.brick = brick;
-  c.validation = true;
-  c.pool_mb = 16;
-  c.threads = 2;
-  return c;
-}
-
 Camera persp() {
   Camera c;
   c.eye = {1.2, 0.9, 1.6};

@@ -56,15 +56,6 @@ struct TempStore {
   }
 };
 
-RendererConfig vcfg(int brick) {
-  RendererConfig c;
-  c.brick = brick;
-  c.validation = true;
-  c.pool_mb = 16;
-  c.threads = 2;
-  return c;
-}
-
 Camera persp() {
   Camera c;
   c.eye = {1.1, -0.8, 1.7};

@@ -247,6 +247,16 @@ inline ImageRGBA reference_render(std::shared_ptr<BrickSource> src, const Camera
 }
 
 // A smooth field with structure at several scales: two blobs and a shell.
+// The Vulkan tests' renderer: validation on (any message fails the frame), a small pool.
+inline RendererConfig vcfg(int brick = 32) {
+  RendererConfig c;
+  c.brick = brick;
+  c.validation = true;
+  c.pool_mb = 16;
+  c.threads = 2;
+  return c;
+}
+
 inline double blobs(double x, double y, double z) {
   auto g = [](double dx, double dy, double dz, double s) { return std::exp(-(dx * dx + dy * dy + dz * dz) / (2 * s * s)); };
   double r = std::sqrt((x - 0.5) * (x - 0.5) + (y - 0.5) * (y - 0.5) + (z - 0.5) * (z - 0.5));
