@@ -24,7 +24,7 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 #define BIND_RAYS 3       // buffer RayState rays[]: per-pixel resume state
 #define BIND_COLOR 4      // buffer vec4 color[]: premultiplied (C, A) of this pass
 #define BIND_LAYERS 5     // buffer vec4 layers[]: depth, mean level, class, 0
-#define BIND_TF 6         // buffer vec4 tf[]: baked TF, alpha corrected for the step Delta
+#define BIND_TF 6         // uniform vec4 tf[TF_ENTRIES]: baked TF, alpha corrected for the step Delta
 #define BIND_POOL 7       // sampler3D: the brick atlas
 #define BIND_SLOT_USE 8   // buffer uint slot_use[]: last pass mark per pool slot
 #define BIND_COUNTERS 9   // buffer Counters
@@ -84,7 +84,7 @@ struct FrameUniforms {
   vec4 value_map;  // x, y: s = texel*x + y; z: gradient threshold (in texel units); w unused
   vec4 pool_inv;   // xyz 1 / atlas texel dims, w unused
   ivec4 pool_slots;// slots per atlas axis, w slot edge (b + 2g)
-  uvec4 image;     // x W, y H, z flags (FRAME_*), w pass mark (for slot_use)
+  uvec4 image;     // x W, y H, z flags (FRAME_*, also the pipeline's FRAME_FLAGS), w pass mark (for slot_use)
   uvec4 misc;      // x level count, y brick edge b, z hash size, w unused
   LevelInfo levels[MAX_LEVELS];
 };

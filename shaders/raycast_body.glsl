@@ -60,6 +60,10 @@ vec4 tf_lookup(float s) {
   return mix(tf[i], tf[i + 1u], x - float(i));
 }
 
+// The frame's FRAME_* flags, fixed per pipeline (VulkanRenderer::pipeline_for) so that the
+// compiler removes what the frame does not use.
+layout(constant_id = 3) const uint FRAME_FLAGS = 0u;
+
 #define texel_at(slot_base, local) sample_brick(slot, slot_base, (local) + float(GHOST))
 
 void main() {
@@ -77,7 +81,7 @@ void main() {
     float depth = st.depth;
     float lod_sum = st.lod_sum;
     uint nsamp = st.samples;
-    uint fflags = fr.image.z;
+    const uint fflags = FRAME_FLAGS;
     int nl = int(fr.misc.x);
     bool missed = false;
     RayState resume = st;

@@ -14,7 +14,7 @@ layout(std430, binding = BIND_HASH) coherent buffer Hash { uint hash_table[]; };
 layout(std430, binding = BIND_RAYS) buffer Rays { RayState rays[]; };
 layout(std430, binding = BIND_COLOR) writeonly buffer ColorOut { vec4 out_color[]; };
 layout(std430, binding = BIND_LAYERS) writeonly buffer LayersOut { vec4 out_layers[]; };
-layout(std430, binding = BIND_TF) readonly buffer Tf { vec4 tf[]; };
+layout(std140, binding = BIND_TF) uniform TfBlock { vec4 tf[TF_ENTRIES]; };
 layout(std430, binding = BIND_POOL_BUFFER) readonly buffer PoolWords { uint pool_words[]; };
 // Bytes per voxel in the pool: 1 (uint8), 2 (uint16, int16 shifted), 4 (float32).
 layout(constant_id = 2) const uint VOXEL_BYTES = 1u;

@@ -14,6 +14,7 @@
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <map>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -121,6 +122,8 @@ class VulkanRenderer final : public FrameRenderer {
   void check_validation(const char* where);
   void fill_layers() const;
   void write_uniforms();
+  uint32_t frame_flags() const;
+  VkPipeline pipeline_for(uint32_t flags);
   uint32_t* pages() const { return pages_.as<uint32_t>(); }
 
   std::shared_ptr<BrickSource> src_;
@@ -143,7 +146,7 @@ class VulkanRenderer final : public FrameRenderer {
   vk::UShaderModule shader_;
   vk::UDescriptorSetLayout dsl_;
   vk::UPipelineLayout playout_;
-  vk::UPipeline pipeline_;
+  std::map<uint32_t, vk::UPipeline> pipelines_;  // by FRAME_* flags (pipeline_for)
   vk::UDescriptorPool dpool_;
   VkDescriptorSet dset_ = VK_NULL_HANDLE;
 
@@ -272,7 +275,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   pages_ = vk::Buffer(ctx_, pt_bytes, storage, true);
   std::memset(pages_.mapped(), 0, pt_bytes);
   hash_ = vk::Buffer(ctx_, uint64_t(cfg.hash_size) * 8, storage, true);
-  tf_buf_ = vk::Buffer(ctx_, gpu::TF_ENTRIES * 16, storage, true);
+  tf_buf_ = vk::Buffer(ctx_, gpu::TF_ENTRIES * 16, VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
   std::memset(tf_buf_.mapped(), 0, gpu::TF_ENTRIES * 16);
   slot_use_ = vk::Buffer(ctx_, slots * 4, storage, true);
   std::memset(slot_use_.mapped(), 0, slots * 4);
@@ -305,6 +308,18 @@ VulkanRenderer::~VulkanRenderer() {
   vkDeviceWaitIdle(ctx_.device());
 }
 
+// What each binding of shaders/gridleap_shared.h is. The TF is a uniform buffer: CPU drivers
+// (lavapipe) gather uniform loads in straight-line SIMD code but loop lane by lane over
+// storage-buffer loads at divergent addresses (docs/bench/render.md: 1.45x per frame).
+static VkDescriptorType binding_type(uint32_t b) {
+  switch (b) {
+    case BIND_FRAME:
+    case BIND_TF: return VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER;
+    case BIND_POOL: return VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
+    default: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+  }
+}
+
 void VulkanRenderer::create_pipeline() {
   VkDevice dev = ctx_.device();
   VkShaderModuleCreateInfo smi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
@@ -335,9 +350,7 @@ void VulkanRenderer::create_pipeline() {
     b.binding = i;
     b.descriptorCount = 1;
     b.stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
-    b.descriptorType = i == BIND_FRAME  ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER
-                       : i == BIND_POOL ? VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER
-                                        : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    b.descriptorType = binding_type(i);
     // The layout holds both pool bindings; only the mode's one is written (and used).
     if (i == (buffer_pool_ ? BIND_POOL : BIND_POOL_BUFFER)) continue;
     binds.push_back(b);
@@ -356,21 +369,8 @@ void VulkanRenderer::create_pipeline() {
   GL_VK(vkCreatePipelineLayout(dev, &pli, nullptr, &pl));
   playout_ = vk::UPipelineLayout(dev, pl);
 
-  uint32_t spec[3] = {wg_x_, wg_y_, uint32_t(vf_.bytes)};
-  VkSpecializationMapEntry entries[3] = {{0, 0, 4}, {1, 4, 4}, {2, 8, 4}};
-  VkSpecializationInfo si{buffer_pool_ ? 3u : 2u, entries, sizeof(spec), spec};
-  VkComputePipelineCreateInfo cpi{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
-  cpi.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
-  cpi.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
-  cpi.stage.module = sm;
-  cpi.stage.pName = "main";
-  cpi.stage.pSpecializationInfo = &si;
-  cpi.layout = pl;
-  VkPipeline pipe = VK_NULL_HANDLE;
-  GL_VK(vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &cpi, nullptr, &pipe));
-  pipeline_ = vk::UPipeline(dev, pipe);
 
-  VkDescriptorPoolSize sizes[3] = {{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 1},
+  VkDescriptorPoolSize sizes[3] = {{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 2},
                                    {VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1},
                                    {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, BINDING_COUNT}};
   VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
@@ -385,6 +385,28 @@ void VulkanRenderer::create_pipeline() {
   dai.descriptorSetCount = 1;
   dai.pSetLayouts = &dsl;
   GL_VK(vkAllocateDescriptorSets(dev, &dai, &dset_));
+}
+
+// One pipeline per combination of frame flags, made when first needed: the flags are a
+// specialisation constant, so code a frame never runs is compiled out. CPU drivers (lavapipe)
+// execute both sides of a divergent branch with lanes masked off; the shading gradient alone,
+// run masked for every sample of an unshaded frame, cost 2.5x (docs/bench/render.md).
+VkPipeline VulkanRenderer::pipeline_for(uint32_t flags) {
+  auto it = pipelines_.find(flags);
+  if (it != pipelines_.end()) return it->second.get();
+  uint32_t spec[4] = {wg_x_, wg_y_, uint32_t(vf_.bytes), flags};
+  VkSpecializationMapEntry entries[4] = {{0, 0, 4}, {1, 4, 4}, {2, 8, 4}, {3, 12, 4}};
+  VkSpecializationInfo si{4u, entries, sizeof(spec), spec};
+  VkComputePipelineCreateInfo cpi{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+  cpi.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
+  cpi.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+  cpi.stage.module = shader_.get();
+  cpi.stage.pName = "main";
+  cpi.stage.pSpecializationInfo = &si;
+  cpi.layout = playout_.get();
+  VkPipeline pipe = VK_NULL_HANDLE;
+  GL_VK(vkCreateComputePipelines(ctx_.device(), VK_NULL_HANDLE, 1, &cpi, nullptr, &pipe));
+  return pipelines_.emplace(flags, vk::UPipeline(ctx_.device(), pipe)).first->second.get();
 }
 
 void VulkanRenderer::resize_outputs(int w, int h) {
@@ -424,13 +446,9 @@ void VulkanRenderer::update_descriptors() {
     w.dstSet = dset_;
     w.dstBinding = b;
     w.descriptorCount = 1;
-    if (b == BIND_POOL) {
-      w.descriptorType = VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
-      w.pImageInfo = &ii;
-    } else {
-      w.descriptorType = b == BIND_FRAME ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-      w.pBufferInfo = &bi[b];
-    }
+    w.descriptorType = binding_type(b);
+    if (b == BIND_POOL) w.pImageInfo = &ii;
+    else w.pBufferInfo = &bi[b];
     writes.push_back(w);
   }
   vkUpdateDescriptorSets(ctx_.device(), uint32_t(writes.size()), writes.data(), 0, nullptr);
@@ -681,6 +699,17 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
   image_dirty_ = layers_dirty_ = true;
 }
 
+uint32_t VulkanRenderer::frame_flags() const {
+  uint32_t flags = 0;
+  if (cam_.projection == Projection::Orthographic) flags |= gpu::FRAME_ORTHO;
+  if (p_.shading) flags |= gpu::FRAME_SHADING;
+  if (p_.full_res) flags |= gpu::FRAME_FULL_RES;
+  if (p_.strategy == Strategy::Greedy) flags |= gpu::FRAME_GREEDY;
+  if (p_.debug == DebugView::Classification) flags |= gpu::FRAME_DEBUG_CLASS;
+  if (p_.debug == DebugView::Lod) flags |= gpu::FRAME_DEBUG_LOD;
+  return flags;
+}
+
 void VulkanRenderer::write_uniforms() {
   gpu::FrameUniforms u{};
   CameraFrame cf = camera_frame(cam_);
@@ -702,14 +731,7 @@ void VulkanRenderer::write_uniforms() {
   u.value_map = {float(vs), float(vo), float(1e-6 * std::abs(data_span) / vf_.scale), 0};
   u.pool_inv = {1.0f / float(px_ * S_), 1.0f / float(py_ * S_), 1.0f / float(pz_ * S_), 0};
   u.pool_slots = {int32_t(px_), int32_t(py_), int32_t(pz_), S_};
-  uint32_t flags = 0;
-  if (ortho) flags |= gpu::FRAME_ORTHO;
-  if (p_.shading) flags |= gpu::FRAME_SHADING;
-  if (p_.full_res) flags |= gpu::FRAME_FULL_RES;
-  if (p_.strategy == Strategy::Greedy) flags |= gpu::FRAME_GREEDY;
-  if (p_.debug == DebugView::Classification) flags |= gpu::FRAME_DEBUG_CLASS;
-  if (p_.debug == DebugView::Lod) flags |= gpu::FRAME_DEBUG_LOD;
-  u.image = {uint32_t(p_.width), uint32_t(p_.height), flags, 2 * pass_counter_};
+  u.image = {uint32_t(p_.width), uint32_t(p_.height), frame_flags(), 2 * pass_counter_};
   u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, 0};
   for (int L = 0; L < layout_.levels(); ++L) {
     const LevelLayout& l = layout_.level(L);
@@ -728,6 +750,7 @@ bool VulkanRenderer::pass(PassStats* stats) {
   apply_classifier_results();
   ps.classify_ms += ms_since(t_cls);
   write_uniforms();
+  VkPipeline pipe = pipeline_for(frame_flags());
 
   auto t_ray = Clock::now();
   ctx_.run_once([&](VkCommandBuffer cb) {
@@ -737,7 +760,7 @@ bool VulkanRenderer::pass(PassStats* stats) {
     vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
                        VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
                        VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT);
-    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_.get());
+    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
     vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_.get(), 0, 1, &dset_, 0, nullptr);
     vkCmdDispatch(cb, (uint32_t(p_.width) + wg_x_ - 1) / wg_x_, (uint32_t(p_.height) + wg_y_ - 1) / wg_y_, 1);
     vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
