@@ -29,7 +29,8 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 #define BIND_SLOT_USE 8   // buffer uint slot_use[]: last pass mark per pool slot
 #define BIND_COUNTERS 9   // buffer Counters
 #define BIND_POOL_BUFFER 10  // buffer uint pool_words[]: the brick pool as a buffer (other mode)
-#define BINDING_COUNT 11
+#define BIND_CELLS 11     // buffer uint cells[]: per pool slot, one bit per CELL^3 cell, 0 = empty under the TF
+#define BINDING_COUNT 12
 
 // ---- page table words (paper section 3.3) ----------------------------------------------------
 // The top two bits say what the brick is; a resident brick keeps its pool slot in the rest.
@@ -68,6 +69,9 @@ GLP_CONST(uint, MAX_LEVELS, 24u);
 GLP_CONST(uint, MAX_PROBES, 10u);   // hash-table probes before a request is dropped
 GLP_CONST(uint, TF_ENTRIES, 4096u); // baked transfer-function table
 GLP_CONST(uint, GHOST, 2u);         // ghost voxels per side of a render brick (trilinear + gradient)
+// Edge of the cells inside a render brick that rays leap over when the TF makes them empty
+// (finer than the paper's per-brick leaping; the brick edge must be a multiple of it).
+GLP_CONST(uint, CELL, 4u);
 
 struct LevelInfo {
   ivec4 dims;   // voxels per axis, w unused
@@ -85,7 +89,7 @@ struct FrameUniforms {
   vec4 pool_inv;   // xyz 1 / atlas texel dims, w unused
   ivec4 pool_slots;// slots per atlas axis, w slot edge (b + 2g)
   uvec4 image;     // x W, y H, z flags (FRAME_*, also the pipeline's FRAME_FLAGS), w pass mark (for slot_use)
-  uvec4 misc;      // x level count, y brick edge b, z hash size, w unused
+  uvec4 misc;      // x level count, y brick edge b, z hash size, w cells per brick axis (b / CELL)
   LevelInfo levels[MAX_LEVELS];
 };
 

@@ -18,6 +18,7 @@ layout(std140, binding = BIND_TF) uniform TfBlock { vec4 tf[TF_ENTRIES]; };
 layout(binding = BIND_POOL) uniform sampler3D pool;
 layout(std430, binding = BIND_SLOT_USE) coherent buffer SlotUse { uint slot_use[]; };
 layout(std430, binding = BIND_COUNTERS) coherent buffer CountersBlock { Counters counters; };
+layout(std430, binding = BIND_CELLS) readonly buffer Cells { uint cell_bits[]; };
 
 // The pool as a 3D image atlas: hardware trilinear filtering (texel centres at +0.5).
 float sample_brick(uint slot, vec3 slot_base, vec3 p) {

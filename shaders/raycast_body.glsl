@@ -1,5 +1,5 @@
 // Body of the raycast, shared by the atlas-sampling shader variants.
-// Expects: fr, page[], hash_table[], rays[], out_color[], out_layers[], tf[], slot_use[],
+// Expects: fr, page[], hash_table[], rays[], out_color[], out_layers[], tf[], slot_use[], cell_bits[],
 // counters, and float sample_brick(uint slot, vec3 slot_base, vec3 p): the trilinear value at
 // p = local brick coordinate + GHOST (voxel centres at integers) of the brick in `slot`, whose
 // first texel sits at slot_base in the atlas.
@@ -195,12 +195,33 @@ void main() {
         vec3 bo = vec3(bks) * float(b);
         uint m = 1u << uint(Ls);
         float fb = float(b);
+        uint cb = fr.misc.w;
+        uint cell_base = slot * ((cb * cb * cb + 31u) / 32u);
+        bvec3 dpos = greaterThan(du, vec3(0.0));
         // The first sample belongs to this brick by construction; later ones while inside.
         do {
           float t = t0 + (float(k) + 0.5) * Delta;
           vec3 uu = ou + t * du;
           vec3 c = clamp(uu * n - 0.5, vec3(0.0), n - 1.0);
           vec3 local = clamp(c - bo, vec3(-0.5), vec3(fb - 0.5));
+          // A cell the TF makes empty (its range covers every voxel a sample inside it
+          // interpolates, with one voxel to spare) is leapt over like an empty brick: the next
+          // sample is the first one past the cell's far face. Edge cells reach to the brick's
+          // faces (tend), which bound the leap.
+          uvec3 ci = min(uvec3(max(local, vec3(0.0)) * (1.0 / float(CELL))), uvec3(cb - 1u));
+          uint cidx = ci.x + cb * (ci.y + cb * ci.z);
+          if ((cell_bits[cell_base + (cidx >> 5u)] & (1u << (cidx & 31u))) == 0u) {
+            vec3 lo = (bo + vec3(ci) * float(CELL) + 0.5) / n;
+            vec3 hi = (bo + vec3(ci + 1u) * float(CELL) + 0.5) / n;
+            vec3 tc = (mix(lo, hi, dpos) - ou) / du;
+            bvec3 open_face = bvec3(dpos.x ? ci.x == cb - 1u : ci.x == 0u, dpos.y ? ci.y == cb - 1u : ci.y == 0u,
+                                    dpos.z ? ci.z == cb - 1u : ci.z == 0u);
+            tc = mix(tc, vec3(3.0e38), bvec3(uvec3(open_face) | uvec3(lessThan(abs(du), vec3(1e-30)))));
+            float tcell = min(min(tc.x, min(tc.y, tc.z)), min(tend, t1));
+            k = max(k + 1u, uint(max(ceil((tcell - t0) / Delta - 0.5), 0.0)));
+            flags |= RAY_LEAPT;
+            continue;
+          }
           float texel = texel_at(slot_base, local);
           float s = clamp(texel * fr.value_map.x + fr.value_map.y, 0.0, 1.0);
           vec4 c4 = tf_lookup(s);

@@ -20,6 +20,7 @@ layout(std430, binding = BIND_POOL_BUFFER) readonly buffer PoolWords { uint pool
 layout(constant_id = 2) const uint VOXEL_BYTES = 1u;
 layout(std430, binding = BIND_SLOT_USE) coherent buffer SlotUse { uint slot_use[]; };
 layout(std430, binding = BIND_COUNTERS) coherent buffer CountersBlock { Counters counters; };
+layout(std430, binding = BIND_CELLS) readonly buffer Cells { uint cell_bits[]; };
 
 float pool_voxel(uint i) {
   if (VOXEL_BYTES == 1u) return float((pool_words[i >> 2u] >> ((i & 3u) * 8u)) & 0xFFu) * (1.0 / 255.0);

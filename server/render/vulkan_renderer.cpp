@@ -79,16 +79,89 @@ std::array<float, 2> brick_minmax(DType t, const void* p, size_t n) {
   return {0, 0};
 }
 
-// Emptiness of a value range under a transfer function (section 3.3): the TF's opacity is zero
-// over the whole normalised range. The range is widened by one entry of the baked table, since
-// the shader interpolates between entries.
+// Value ranges of the CELL^3 cells of a slot's brick (S^3 voxels, GHOST ghosts per side),
+// quantised conservatively to 16 bits over [vmin, vmin + 65535 / vscale]: cell c of an axis
+// covers the local voxels [CELL*c - 1, CELL*c + CELL + 1], everything a sample inside it
+// interpolates plus one voxel of slack. Separable: rows, then planes, then columns.
+template <typename T>
+void cell_ranges_of(const void* p, int S, int cb, double vmin, double vscale, uint16_t* out) {
+  const T* v = static_cast<const T*>(p);
+  auto first = [](int c) { return int(gpu::CELL) * c + int(gpu::GHOST) - 1; };
+  auto last = [](int c) { return int(gpu::CELL) * c + int(gpu::CELL) + 1 + int(gpu::GHOST); };
+  std::vector<float> rlo(size_t(S) * S * cb), rhi(rlo.size());  // [z][y][cx]
+  for (int z = 0; z < S; ++z)
+    for (int y = 0; y < S; ++y) {
+      const T* row = v + (size_t(z) * S + y) * S;
+      for (int c = 0; c < cb; ++c) {
+        T lo = row[first(c)], hi = lo;
+        for (int x = first(c) + 1; x <= last(c); ++x) lo = std::min(lo, row[x]), hi = std::max(hi, row[x]);
+        rlo[(size_t(z) * S + y) * cb + c] = float(lo);
+        rhi[(size_t(z) * S + y) * cb + c] = float(hi);
+      }
+    }
+  std::vector<float> plo(size_t(S) * cb * cb), phi(plo.size());  // [z][cy][cx]
+  for (int z = 0; z < S; ++z)
+    for (int cy = 0; cy < cb; ++cy)
+      for (int cx = 0; cx < cb; ++cx) {
+        float lo = rlo[(size_t(z) * S + first(cy)) * cb + cx], hi = rhi[(size_t(z) * S + first(cy)) * cb + cx];
+        for (int y = first(cy) + 1; y <= last(cy); ++y) {
+          lo = std::min(lo, rlo[(size_t(z) * S + y) * cb + cx]);
+          hi = std::max(hi, rhi[(size_t(z) * S + y) * cb + cx]);
+        }
+        plo[(size_t(z) * cb + cy) * cb + cx] = lo;
+        phi[(size_t(z) * cb + cy) * cb + cx] = hi;
+      }
+  for (int cz = 0; cz < cb; ++cz)
+    for (int cy = 0; cy < cb; ++cy)
+      for (int cx = 0; cx < cb; ++cx) {
+        float lo = plo[(size_t(first(cz)) * cb + cy) * cb + cx], hi = phi[(size_t(first(cz)) * cb + cy) * cb + cx];
+        for (int z = first(cz) + 1; z <= last(cz); ++z) {
+          lo = std::min(lo, plo[(size_t(z) * cb + cy) * cb + cx]);
+          hi = std::max(hi, phi[(size_t(z) * cb + cy) * cb + cx]);
+        }
+        double qlo = std::floor((double(lo) - vmin) * vscale), qhi = std::ceil((double(hi) - vmin) * vscale);
+        size_t c = (size_t(cz) * cb + cy) * cb + cx;
+        out[2 * c] = uint16_t(std::clamp(qlo, 0.0, 65535.0));
+        out[2 * c + 1] = uint16_t(std::clamp(qhi, 0.0, 65535.0));
+      }
+}
+
+void cell_ranges(DType t, const void* p, int S, int cb, double vmin, double vscale, uint16_t* out) {
+  switch (t) {
+    case DType::U8: return cell_ranges_of<uint8_t>(p, S, cb, vmin, vscale, out);
+    case DType::U16: return cell_ranges_of<uint16_t>(p, S, cb, vmin, vscale, out);
+    case DType::I16: return cell_ranges_of<int16_t>(p, S, cb, vmin, vscale, out);
+    case DType::F32: return cell_ranges_of<float>(p, S, cb, vmin, vscale, out);
+  }
+}
+
+// Emptiness of a value range under a transfer function (section 3.3), judged on the baked
+// table the shader reads: a sample of value s reads entries floor(x) and floor(x) + 1 (weight
+// x - floor(x)), x = s (TF_ENTRIES - 1). The test widens [x0, x1] by 1e-3 entries for the
+// shader's float rounding, except at an end the range clamps to: values at or below the TF's
+// low end map to exactly 0 there too, so a zero background next to a ramp starting at 0 stays
+// empty.
 struct Classify {
   TransferFunction tf;
   double lo = 0, hi = 1;
+  std::vector<uint32_t> nonzero;  // [i]: entries before i with non-zero opacity (TF_ENTRIES + 1)
   double norm(double v) const { return hi > lo ? (v - lo) / (hi - lo) : 0.0; }
-  bool empty(double vmin, double vmax) const {
-    double pad = 1.0 / double(gpu::TF_ENTRIES - 1);
-    return tf.max_opacity(norm(vmin) - pad, norm(vmax) + pad) <= 0.0;
+  bool visible(double vmin, double vmax) const {
+    const int n = int(gpu::TF_ENTRIES);
+    double x0 = std::clamp(norm(vmin), 0.0, 1.0) * (n - 1), x1 = std::clamp(norm(vmax), 0.0, 1.0) * (n - 1);
+    if (x0 > x1) std::swap(x0, x1);
+    int i0 = std::clamp(int(std::floor(x0 - 1e-3)), 0, n - 1);
+    int i1 = x1 <= 0 ? 0 : std::clamp(int(std::ceil(x1 + 1e-3)), 0, n - 1);
+    return nonzero[size_t(i1) + 1] > nonzero[size_t(i0)];
+  }
+  bool empty(double vmin, double vmax) const { return !visible(vmin, vmax); }
+  void set(const TransferFunction& t, std::array<double, 2> range) {
+    tf = t;
+    lo = range[0];
+    hi = range[1];
+    auto baked = t.bake(int(gpu::TF_ENTRIES));
+    nonzero.assign(baked.size() + 1, 0);
+    for (size_t k = 0; k < baked.size(); ++k) nonzero[k + 1] = nonzero[k] + (baked[k][3] > 0 ? 1 : 0);
   }
 };
 
@@ -117,6 +190,7 @@ class VulkanRenderer final : public FrameRenderer {
   // non-empty ones; returns how many it loaded.
   void page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin);
   void reclassify(const TransferFunction& tf);
+  void write_cell_bits(uint32_t slot);
   void stop_classifier();
   void apply_classifier_results();
   void check_validation(const char* where);
@@ -152,6 +226,12 @@ class VulkanRenderer final : public FrameRenderer {
 
   BrickPool pool_;
   std::vector<std::array<float, 2>> slot_range_;       // raw min/max of each slot's brick
+  // Cells (shaders' CELL): per axis, per slot, their quantised ranges and the GPU's bits.
+  int cb_ = 8;
+  size_t ncells_ = 512, cwords_ = 16;
+  double q_min_ = 0, q_scale_ = 0;                     // q = (value - q_min_) * q_scale_
+  std::vector<uint16_t> cell_q_;                       // slot * ncells_ * 2: (qmin, qmax)
+  vk::Buffer cells_;
   std::unordered_map<uint32_t, std::array<float, 2>> learned_;  // ranges of bricks read so far
   ThreadPool workers_;
 
@@ -258,6 +338,14 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
     atlas_ = vk::Image3D(ctx_, vf_.format, px_ * S_, py_ * S_, pz_ * S_);
   pool_ = BrickPool(uint32_t(slots));
   slot_range_.assign(slots, {0, 0});
+  GL_CHECK(b_ % int(gpu::CELL) == 0);
+  cb_ = b_ / int(gpu::CELL);
+  ncells_ = size_t(cb_) * cb_ * cb_;
+  cwords_ = (ncells_ + 31) / 32;
+  q_min_ = info_.value_range[0];
+  double q_span = info_.value_range[1] - info_.value_range[0];
+  q_scale_ = q_span > 0 ? 65535.0 / q_span : 0.0;
+  cell_q_.assign(slots * ncells_ * 2, 0);
 
   VkSamplerCreateInfo sci{VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO};
   sci.magFilter = VK_FILTER_LINEAR;
@@ -280,6 +368,8 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   slot_use_ = vk::Buffer(ctx_, slots * 4, storage, true);
   std::memset(slot_use_.mapped(), 0, slots * 4);
   counters_ = vk::Buffer(ctx_, sizeof(gpu::Counters), storage, true);
+  cells_ = vk::Buffer(ctx_, slots * cwords_ * 4, storage, true);
+  std::memset(cells_.mapped(), 0xFF, slots * cwords_ * 4);  // every cell visible until classified
   size_t staging_bytes = std::min<size_t>(size_t(64) << 20, std::max<size_t>(slot_bytes_, (cfg.pool_mb << 20)));
   staging_slots_ = std::max<size_t>(1, staging_bytes / slot_bytes_);
   staging_ = vk::Buffer(ctx_, staging_slots_ * slot_bytes_, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, true);
@@ -437,6 +527,7 @@ void VulkanRenderer::update_descriptors() {
   set_buf(BIND_TF, tf_buf_);
   set_buf(BIND_SLOT_USE, slot_use_);
   set_buf(BIND_COUNTERS, counters_);
+  set_buf(BIND_CELLS, cells_);
   if (buffer_pool_) set_buf(BIND_POOL_BUFFER, pool_buf_);
   VkDescriptorImageInfo ii{sampler_.get(), atlas_.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
   std::vector<VkWriteDescriptorSet> writes;
@@ -500,6 +591,7 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
   for (size_t base = 0; base < todo.size(); base += staging_slots_) {
     size_t n = std::min(staging_slots_, todo.size() - base);
     std::vector<std::array<float, 2>> ranges(n);
+    std::vector<uint16_t> cellq(n * ncells_ * 2);
     auto t_read = Clock::now();
     uint8_t* stage = staging_.as<uint8_t>();
     workers_.parallel_for(n, [&](size_t j) {
@@ -509,6 +601,7 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
       void* out = stage + j * slot_bytes_;
       src_->read_brick(L, bk, b_, int(gpu::GHOST), out);
       ranges[j] = brick_minmax(info_.dtype, out, slot_voxels_);
+      cell_ranges(info_.dtype, out, S_, cb_, q_min_, q_scale_, cellq.data() + j * ncells_ * 2);
       if (info_.dtype == DType::I16) {
         auto* v = static_cast<uint16_t*>(out);
         for (size_t q = 0; q < slot_voxels_; ++q) v[q] ^= 0x8000u;
@@ -537,6 +630,8 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
       }
       if (pin) pool_.pin(slot);
       slot_range_[slot] = ranges[j];
+      std::copy_n(cellq.data() + j * ncells_ * 2, ncells_ * 2, cell_q_.data() + size_t(slot) * ncells_ * 2);
+      write_cell_bits(slot);
       buffer_regions.push_back({j * slot_bytes_, uint64_t(slot) * slot_bytes_, slot_bytes_});
       VkBufferImageCopy r{};
       r.bufferOffset = j * slot_bytes_;
@@ -592,6 +687,19 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
   }
 }
 
+void VulkanRenderer::write_cell_bits(uint32_t slot) {
+  uint32_t* w = cells_.as<uint32_t>() + size_t(slot) * cwords_;
+  if (!have_tf_) {
+    std::fill(w, w + cwords_, ~0u);
+    return;
+  }
+  std::fill(w, w + cwords_, 0u);
+  const uint16_t* q = cell_q_.data() + size_t(slot) * ncells_ * 2;
+  double step = q_scale_ > 0 ? 1.0 / q_scale_ : 0.0;
+  for (size_t c = 0; c < ncells_; ++c)
+    if (cls_.visible(q_min_ + q[2 * c] * step, q_min_ + q[2 * c + 1] * step)) w[c >> 5] |= 1u << (c & 31);
+}
+
 void VulkanRenderer::stop_classifier() {
   if (cls_thread_.joinable()) {
     cls_cancel_ = true;
@@ -604,10 +712,7 @@ void VulkanRenderer::stop_classifier() {
 
 void VulkanRenderer::reclassify(const TransferFunction& tf) {
   stop_classifier();
-  cls_.tf = tf;
-  auto r = tf.effective_range(info_.value_range);
-  cls_.lo = r[0];
-  cls_.hi = r[1];
+  cls_.set(tf, tf.effective_range(info_.value_range));
   have_tf_ = true;
 
   // Resident bricks and those read before are classified here from their known ranges (bounded
@@ -631,6 +736,8 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
   for (const auto& [i, rg] : learned_)
     if (flag_of(pt[i]) == gpu::PT_MISSING)
       pt[i] = cls_.empty(rg[0], rg[1]) ? gpu::PT_EMPTY : (gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY);
+  for (uint32_t s = 0; s < pool_.slots(); ++s)
+    if (pool_.brick_of(s) != BrickPool::kNone) write_cell_bits(s);
 
   // Sources whose ranges are known without reading (a store's index) get a background pass,
   // coarsest level first; procedural ones are classified as their bricks arrive.
@@ -732,7 +839,7 @@ void VulkanRenderer::write_uniforms() {
   u.pool_inv = {1.0f / float(px_ * S_), 1.0f / float(py_ * S_), 1.0f / float(pz_ * S_), 0};
   u.pool_slots = {int32_t(px_), int32_t(py_), int32_t(pz_), S_};
   u.image = {uint32_t(p_.width), uint32_t(p_.height), frame_flags(), 2 * pass_counter_};
-  u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, 0};
+  u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, uint32_t(cb_)};
   for (int L = 0; L < layout_.levels(); ++L) {
     const LevelLayout& l = layout_.level(L);
     u.levels[L].dims = {int32_t(l.dims[0]), int32_t(l.dims[1]), int32_t(l.dims[2]), 0};
