@@ -255,8 +255,12 @@ void main() {
           if (c4.a > 0.0) {
             flags |= RAY_SAMPLED;
             // The table holds opacity already corrected for Delta (model section 3); coarse
-            // levels step 2^L times further.
-            float alpha = m == 1u ? c4.a : 1.0 - pow(1.0 - min(c4.a, 1.0), float(m));
+            // levels step 2^L times further: (1 - a)^(2^L) by squaring, in a loop whose trip count
+            // is the same for every lane (a pow costs every lane its log and exp).
+            float keep = 1.0 - min(c4.a, 1.0);
+            for (int q = 0; q < nl - 1; ++q)
+              if (q < Ls) keep *= keep;
+            float alpha = 1.0 - keep;
             vec3 rgb = c4.rgb;
             if (shading) {
               vec3 g;

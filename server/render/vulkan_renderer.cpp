@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cmath>
 #include <cstdlib>
 #include <cstdio>
@@ -165,6 +166,9 @@ struct Classify {
   }
 };
 
+// How long a frame's first pass waits for the background classification (see pass()).
+constexpr int kFirstPassClassifyWaitMs = 30;
+
 uint32_t resident_word(uint32_t slot) { return gpu::PT_RESIDENT | slot; }
 uint32_t flag_of(uint32_t w) { return w & gpu::PT_FLAG_MASK; }
 
@@ -243,6 +247,8 @@ class VulkanRenderer final : public FrameRenderer {
   std::string tf_key_;
   bool frame_started_ = false;
   bool reset_rays_ = true;
+  std::vector<uint32_t> pending_;  // bricks the last pass asked for, paged in by the next one
+  uint64_t pending_mark_ = 0;      // that pass's use mark
   uint32_t pass_counter_ = 0;
   int out_w_ = 0, out_h_ = 0;
 
@@ -250,6 +256,8 @@ class VulkanRenderer final : public FrameRenderer {
   std::thread cls_thread_;
   std::atomic<bool> cls_cancel_{false};
   std::mutex cls_mu_;
+  std::condition_variable cls_cv_;
+  bool cls_running_ = false;  // under cls_mu_: the background classification has not finished
   std::vector<std::pair<uint32_t, uint32_t>> cls_results_;  // page index, word
 
   mutable bool image_dirty_ = true, layers_dirty_ = true;
@@ -377,17 +385,36 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   create_pipeline();
   resize_outputs(1, 1);
 
-  // The atlas starts readable by shaders; uploads move slots in and out of transfer layout.
-  if (!buffer_pool_) ctx_.run_once([&](VkCommandBuffer cb) {
+  // The pool is cleared, and so committed, at creation: its memory is the budget --pool-mb
+  // names whatever the data (on a GPU it is device memory from the start; on a CPU driver an
+  // untouched allocation would otherwise grow with the working set). The atlas then starts
+  // readable by shaders; uploads move slots in and out of transfer layout.
+  ctx_.run_once([&](VkCommandBuffer cb) {
+    if (buffer_pool_) {
+      vkCmdFillBuffer(cb, pool_buf_.get(), 0, VK_WHOLE_SIZE, 0);
+      vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
+                         VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                         VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_SHADER_READ_BIT);
+      return;
+    }
     VkImageMemoryBarrier ib{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
     ib.oldLayout = VK_IMAGE_LAYOUT_UNDEFINED;
-    ib.newLayout = VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL;
+    ib.newLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
     ib.srcQueueFamilyIndex = ib.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
     ib.image = atlas_.get();
     ib.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
-    ib.dstAccessMask = VK_ACCESS_SHADER_READ_BIT;
-    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 0, nullptr,
-                         0, nullptr, 1, &ib);
+    ib.dstAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0,
+                         nullptr, 1, &ib);
+    VkClearColorValue zero{};
+    vkCmdClearColorImage(cb, atlas_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, &zero, 1, &ib.subresourceRange);
+    ib.oldLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
+    ib.newLayout = VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL;
+    ib.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    ib.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT,
+                         VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0,
+                         nullptr, 1, &ib);
   });
   load_coarsest();
   check_validation("initialisation");
@@ -744,6 +771,10 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
   int top = layout_.levels() - 1;
   if (!src_->brick_range(top, {0, 0, 0}, b_, int(gpu::GHOST))) return;
   Classify c = cls_;
+  {
+    std::lock_guard<std::mutex> lk(cls_mu_);
+    cls_running_ = true;
+  }
   cls_thread_ = std::thread([this, c]() {
     std::vector<std::pair<uint32_t, uint32_t>> chunk;
     for (int L = layout_.levels() - 1; L >= 0 && !cls_cancel_; --L) {
@@ -765,6 +796,8 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
     }
     std::lock_guard<std::mutex> lk(cls_mu_);
     cls_results_.insert(cls_results_.end(), chunk.begin(), chunk.end());
+    cls_running_ = false;
+    cls_cv_.notify_all();
   });
 }
 
@@ -854,8 +887,23 @@ bool VulkanRenderer::pass(PassStats* stats) {
   PassStats ps;
   ++pass_counter_;
   auto t_cls = Clock::now();
+  if (reset_rays_) {
+    // A frame's first pass gives the background classification a moment (most stores are
+    // classified within it): a pass over unclassified bricks treats them all as missing, which
+    // makes the first image both slow and coarse. Bounded, so a slow source never blocks it.
+    std::unique_lock<std::mutex> lk(cls_mu_);
+    cls_cv_.wait_for(lk, std::chrono::milliseconds(kFirstPassClassifyWaitMs), [&] { return !cls_running_; });
+  }
   apply_classifier_results();
   ps.classify_ms += ms_since(t_cls);
+  if (!pending_.empty()) {
+    // Slots filled in this round are marked past every use mark of the pass that asked for
+    // them, so they stay.
+    pool_.begin_round(pending_mark_ + 2);
+    page_in(std::move(pending_), ps, false);
+    pending_.clear();
+    check_validation("paging");
+  }
   write_uniforms();
   VkPipeline pipe = pipeline_for(frame_flags());
 
@@ -911,12 +959,13 @@ bool VulkanRenderer::pass(PassStats* stats) {
   ps.working_set_bytes = ps.working_set_bricks * slot_bytes_;
   ps.readback_ms = ms_since(t_rb);
 
-  if (!converged && !keys.empty()) {
-    // Slots filled in this round are marked past every use mark of this pass, so they stay.
-    pool_.begin_round(mark + 2);
-    page_in(std::move(keys), ps, false);
+  // The requests are paged in at the start of the next pass, so that this pass's picture is
+  // out before its I/O (a cold start's first image no longer waits for the bricks it asked for).
+  pending_.clear();
+  if (!converged) {
+    pending_ = std::move(keys);
+    pending_mark_ = mark;
   }
-  check_validation("paging");
   ps.total_ms = ms_since(t_total);
   if (stats) *stats = ps;
   return converged;
