@@ -23,7 +23,7 @@ struct RenderArgs {
   std::string source, out, camera, tf, size = "512x512", engine = "vulkan", strategy = "greedy";
   std::string background = "0,0,0", stats, debug = "none";
   bool full_res = false, shading = false, validation = false;
-  int brick = 32, max_passes = 1000, device = -1, quality = 90;
+  int brick = 32, max_passes = 1000, device = -1, quality = 90, preview = 0;
   uint64_t pool_mb = 256, cache_mb = 1024;
   uint32_t hash_size = 4096;
   double step = 0.5, ert = 0.99, pixel_error = 1.0;
@@ -77,6 +77,7 @@ int run_render(const RenderArgs& a) {
   p.shading = a.shading;
   p.full_res = a.full_res;
   p.max_passes = a.max_passes;
+  p.preview = a.preview;
   p.strategy = a.strategy == "global" ? Strategy::Global : Strategy::Greedy;
   p.debug = a.debug == "classification" ? DebugView::Classification
             : a.debug == "lod"          ? DebugView::Lod
@@ -86,6 +87,7 @@ int run_render(const RenderArgs& a) {
   if (!(p.pixel_error > 0) || !std::isfinite(p.pixel_error))
     throw UsageError("--pixel-error: must be positive");
   if (p.max_passes < 1) throw UsageError("--max-passes: must be at least 1");
+  if (p.preview < 0 || p.preview > 64) throw UsageError("--preview " + std::to_string(p.preview) + ": must be 0 to 64");
 
   // Bad files are run-time errors (exit 1), named with the field at fault.
   Camera cam = default_camera();
@@ -171,6 +173,8 @@ gridleap::cli::Register reg("render", 30, [](CLI::App& app, gridleap::cli::Runne
   sub->add_option("--pixel-error", a->pixel_error, "level-of-detail error bound, pixels")
       ->capture_default_str();
   sub->add_flag("--shading", a->shading, "Blinn-Phong head-light shading");
+  sub->add_option("--preview", a->preview, "first pass at 1/N of the size (a fast coarse picture); 0: none")
+      ->capture_default_str();
   sub->add_option("--max-passes", a->max_passes, "passes before giving up on convergence")
       ->capture_default_str();
   sub->add_option("--background", a->background, "PNG/JPEG background R,G,B in [0, 1]")

@@ -30,6 +30,10 @@ struct FrameParams {
   int max_passes = 1000;
   Strategy strategy = Strategy::Greedy;
   DebugView debug = DebugView::None;
+  // > 1: the frame's first pass is a preview at 1/preview of the width and height, scaled up
+  // (nearest) to the frame: a first, coarse picture in a fraction of a full pass, whose ray
+  // requests start the paging. The passes after it are full size and start their rays afresh.
+  int preview = 0;
 };
 
 // Per-renderer resources (fixed for the renderer's lifetime).

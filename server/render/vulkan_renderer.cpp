@@ -199,7 +199,8 @@ class VulkanRenderer final : public FrameRenderer {
   void apply_classifier_results();
   void check_validation(const char* where);
   void fill_layers() const;
-  void write_uniforms();
+  size_t raster_index(size_t i) const;
+  void write_uniforms(int rw, int rh);
   uint32_t frame_flags() const;
   VkPipeline pipeline_for(uint32_t flags);
   uint32_t* pages() const { return pages_.as<uint32_t>(); }
@@ -251,6 +252,8 @@ class VulkanRenderer final : public FrameRenderer {
   uint64_t pending_mark_ = 0;      // that pass's use mark
   uint32_t pass_counter_ = 0;
   int out_w_ = 0, out_h_ = 0;
+  int rw_ = 0, rh_ = 0;         // raster of the last pass: the frame's, or a preview's
+  bool preview_next_ = false;   // the frame's next pass is its preview
 
   // Background classification after a TF change (section 3.3).
   std::thread cls_thread_;
@@ -821,6 +824,7 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
   if (!(p.ert > 0 && p.ert <= 1)) throw UsageError("--ert: must be in (0, 1]");
   if (!(p.pixel_error > 0) || !std::isfinite(p.pixel_error)) throw UsageError("--pixel-error: must be positive");
   if (p.max_passes < 1) throw UsageError("--max-passes: must be at least 1");
+  if (p.preview < 0 || p.preview > 64) throw UsageError("--preview " + std::to_string(p.preview) + ": must be 0 to 64");
   resize_outputs(p.width, p.height);
   cam_ = cam;
   p_ = p;
@@ -836,6 +840,9 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
   std::memcpy(tf_buf_.mapped(), baked.data(), baked.size() * 16);
   frame_started_ = true;
   reset_rays_ = true;
+  preview_next_ = p.preview > 1;
+  rw_ = p.width;
+  rh_ = p.height;
   image_dirty_ = layers_dirty_ = true;
 }
 
@@ -850,7 +857,7 @@ uint32_t VulkanRenderer::frame_flags() const {
   return flags;
 }
 
-void VulkanRenderer::write_uniforms() {
+void VulkanRenderer::write_uniforms(int rw, int rh) {
   gpu::FrameUniforms u{};
   CameraFrame cf = camera_frame(cam_);
   VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
@@ -871,7 +878,9 @@ void VulkanRenderer::write_uniforms() {
   u.value_map = {float(vs), float(vo), float(1e-6 * std::abs(data_span) / vf_.scale), 0};
   u.pool_inv = {1.0f / float(px_ * S_), 1.0f / float(py_ * S_), 1.0f / float(pz_ * S_), 0};
   u.pool_slots = {int32_t(px_), int32_t(py_), int32_t(pz_), S_};
-  u.image = {uint32_t(p_.width), uint32_t(p_.height), frame_flags(), 2 * pass_counter_};
+  // A preview's rays are those of a frame rw x rh with the same camera; the level of detail
+  // stays the frame's, so that its requests are the bricks the full-size passes need.
+  u.image = {uint32_t(rw), uint32_t(rh), frame_flags(), 2 * pass_counter_};
   u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, uint32_t(cb_)};
   for (int L = 0; L < layout_.levels(); ++L) {
     const LevelLayout& l = layout_.level(L);
@@ -904,7 +913,14 @@ bool VulkanRenderer::pass(PassStats* stats) {
     pending_.clear();
     check_validation("paging");
   }
-  write_uniforms();
+  bool preview = preview_next_;
+  preview_next_ = false;
+  int rw = p_.width, rh = p_.height;
+  if (preview) {
+    rw = (p_.width + p_.preview - 1) / p_.preview;
+    rh = (p_.height + p_.preview - 1) / p_.preview;
+  }
+  write_uniforms(rw, rh);
   VkPipeline pipe = pipeline_for(frame_flags());
 
   auto t_ray = Clock::now();
@@ -917,12 +933,14 @@ bool VulkanRenderer::pass(PassStats* stats) {
                        VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT);
     vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
     vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_.get(), 0, 1, &dset_, 0, nullptr);
-    vkCmdDispatch(cb, (uint32_t(p_.width) + wg_x_ - 1) / wg_x_, (uint32_t(p_.height) + wg_y_ - 1) / wg_y_, 1);
+    vkCmdDispatch(cb, (uint32_t(rw) + wg_x_ - 1) / wg_x_, (uint32_t(rh) + wg_y_ - 1) / wg_y_, 1);
     vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
                        VK_ACCESS_HOST_READ_BIT);
   });
   ps.raycast_ms = ms_since(t_ray);
-  reset_rays_ = false;
+  reset_rays_ = preview;  // the full-size pass after a preview starts its rays afresh
+  rw_ = rw;
+  rh_ = rh;
   image_dirty_ = layers_dirty_ = true;
   check_validation("raycast");
 
@@ -931,7 +949,7 @@ bool VulkanRenderer::pass(PassStats* stats) {
   ps.samples = cnt->samples;
   ps.requests_dropped = cnt->dropped;
   ps.rays_finished = cnt->finished;
-  bool converged = cnt->unfinished == 0;
+  bool converged = cnt->unfinished == 0 && !preview;
   // Bricks where rays first lacked data go first (coarse levels first among them), then the rest.
   const uint32_t* h = hash_.as<uint32_t>();
   auto collect = [&](uint32_t from, uint32_t to) {
@@ -979,10 +997,25 @@ void VulkanRenderer::check_validation(const char* where) {
   throw Error(std::string("vulkan ") + where + ": " + all);
 }
 
+// Index into the last pass's raster of frame pixel i: the same pixel, or for a preview the
+// one whose footprint holds it.
+size_t VulkanRenderer::raster_index(size_t i) const {
+  if (rw_ == p_.width && rh_ == p_.height) return i;
+  size_t x = (i % size_t(p_.width)) * size_t(rw_) / size_t(p_.width);
+  size_t y = (i / size_t(p_.width)) * size_t(rh_) / size_t(p_.height);
+  return y * size_t(rw_) + x;
+}
+
 const ImageRGBA& VulkanRenderer::image() const {
   if (image_dirty_) {
-    if (image_.width != out_w_ || image_.height != out_h_) image_ = ImageRGBA(out_w_, out_h_);
-    std::memcpy(image_.rgba.data(), color_.mapped(), image_.rgba.size() * sizeof(float));
+    if (image_.width != p_.width || image_.height != p_.height) image_ = ImageRGBA(p_.width, p_.height);
+    const float* c = color_.as<float>();
+    if (rw_ == p_.width && rh_ == p_.height) {
+      std::memcpy(image_.rgba.data(), c, image_.rgba.size() * sizeof(float));
+    } else {
+      size_t n = size_t(p_.width) * p_.height;
+      for (size_t i = 0; i < n; ++i) std::memcpy(&image_.rgba[4 * i], c + 4 * raster_index(i), 4 * sizeof(float));
+    }
     image_dirty_ = false;
   }
   return image_;
@@ -990,15 +1023,16 @@ const ImageRGBA& VulkanRenderer::image() const {
 
 void VulkanRenderer::fill_layers() const {
   if (!layers_dirty_) return;
-  size_t n = size_t(out_w_) * out_h_;
+  size_t n = size_t(p_.width) * p_.height;
   depth_.resize(n);
   lod_.resize(n);
   class_.resize(n);
   const float* l = layers_.as<float>();
   for (size_t i = 0; i < n; ++i) {
-    depth_[i] = l[4 * i];
-    lod_[i] = l[4 * i + 1];
-    class_[i] = l[4 * i + 2];
+    size_t j = raster_index(i);
+    depth_[i] = l[4 * j];
+    lod_[i] = l[4 * j + 1];
+    class_[i] = l[4 * j + 2];
   }
   layers_dirty_ = false;
 }

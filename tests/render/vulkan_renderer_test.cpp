@@ -129,6 +129,43 @@ TEST(VulkanRenderer, ColdStartFirstPassIsWhole) {
   EXPECT_GE(psnr_rgb8(c.first, c.last), 15.0);
 }
 
+// A preview pass is a whole picture at 1/4 of the size, each of its pixels standing for a
+// 4x4 block, and costs about a sixteenth of the rays; the frame still converges to the right
+// image, and a warm frame too renders its preview first.
+TEST(VulkanRenderer, PreviewPassIsAWholeQuarterSizePicture) {
+  auto src = source(false);
+  auto r = make_vulkan_renderer(src, vcfg(16));
+  FrameParams p = small(false, true);
+  p.preview = 4;
+  Converged c = run_frame(*r, persp(), test_tf(), p);
+  ASSERT_TRUE(c.converged);
+  EXPECT_GE(c.passes, 2);
+  FrameParams full = p;
+  full.preview = 0;
+  ImageRGBA ref = reference_render(src, persp(), test_tf(), full);
+  EXPECT_GE(psnr_rgb8(c.last, ref), 40.0);
+  size_t covered = 0, first_opaque = 0;
+  for (int y = 0; y < p.height; ++y)
+    for (int x = 0; x < p.width; ++x) {
+      // Constant over each block of the preview raster.
+      int bx = x / 4 * 4, by = y / 4 * 4;
+      for (int ch = 0; ch < 4; ++ch) ASSERT_EQ(c.first.px(x, y)[ch], c.first.px(bx, by)[ch]) << x << "," << y;
+      if (ref.px(x, y)[3] > 0.3f) {
+        ++covered;
+        if (c.first.px(x, y)[3] > 0.0f) ++first_opaque;
+      }
+    }
+  EXPECT_GT(first_opaque, covered * 7 / 10) << "the preview shows the volume where the frame does";
+  EXPECT_GE(psnr_rgb8(c.first, c.last), 12.0);
+  Converged warm = run_frame(*r, persp(), test_tf(), p);
+  ASSERT_TRUE(warm.converged);
+  EXPECT_EQ(warm.passes, 2) << "a warm frame: its preview, then one full pass";
+  EXPECT_GE(psnr_rgb8(warm.last, ref), 40.0);
+  FrameParams bad = p;
+  bad.preview = 65;
+  EXPECT_THROW(r->begin_frame(persp(), test_tf(), bad), UsageError);
+}
+
 TEST(VulkanRenderer, NoSeamsAcrossManyBrickBoundaries) {
   auto src = source(true);
   auto r = make_vulkan_renderer(src, vcfg(16));
