@@ -124,37 +124,25 @@ void main() {
       bool shading = (fflags & FRAME_SHADING) != 0u;
 
       while (t1 > t0) {
-        // Leaps over empty bricks run in this tight loop, so that a SIMD lane group (CPU
-        // drivers run divergent code with lanes masked off) pays for the paging and sampling
-        // code below once per non-empty brick, not once per brick crossed.
+        float tk = t0 + (float(k) + 0.5) * Delta;
+        if (tk >= t1 || acc.a >= ert) break;
+        vec3 u = ou + tk * du;
         int L = 0;
-        ivec3 bk;
-        uint pi, w, wf;
-        float texit;
-        bool found = false;
-        while (acc.a < ert) {
-          float tk = t0 + (float(k) + 0.5) * Delta;
-          if (tk >= t1) break;
-          vec3 u = ou + tk * du;
-          if ((fflags & FRAME_FULL_RES) == 0u) {
-            // Level for at most pixel_error pixels of error: floor(log2(f * depth / s0)).
-            float lf = (fflags & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * tk, 1e-30)));
-            L = clamp(int(lf), 0, nl - 1);
-          }
-          bk = brick_at(L, u);
-          pi = page_index(L, bk);
-          w = page[pi];
-          texit = brick_exit(L, bk, ou, du);
-          wf = w & PT_FLAG_MASK;
-          if (wf != PT_EMPTY && wf != PT_EMPTY_TREE) {
-            found = true;
-            break;
-          }
+        if ((fflags & FRAME_FULL_RES) == 0u) {
+          // Level for at most pixel_error pixels of error: floor(log2(f * depth / s0)).
+          float lf = (fflags & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * tk, 1e-30)));
+          L = clamp(int(lf), 0, nl - 1);
+        }
+        ivec3 bk = brick_at(L, u);
+        uint pi = page_index(L, bk);
+        uint w = page[pi];
+        float texit = brick_exit(L, bk, ou, du);
+        uint wf = w & PT_FLAG_MASK;
+        if (wf == PT_EMPTY || wf == PT_EMPTY_TREE) {
           flags |= RAY_LEAPT;
           k = max(k + 1u, uint(max(ceil((texit - t0) / Delta - 0.5), 0.0)));
+          continue;
         }
-        if (!found) break;
-        vec3 u = ou + (t0 + (float(k) + 0.5) * Delta) * du;
         int Ls = L;
         ivec3 bks = bk;
         uint ws = w;
@@ -214,39 +202,30 @@ void main() {
         uint cb = fr.misc.w;
         uint cell_base = slot * ((cb * cb * cb + 31u) / 32u);
         bvec3 dpos = greaterThan(du, vec3(0.0));
-        float tstop = min(tend, t1);
         // The first sample belongs to this brick by construction; later ones while inside.
         do {
+          float t = t0 + (float(k) + 0.5) * Delta;
+          vec3 uu = ou + t * du;
+          vec3 c = clamp(uu * n - 0.5, vec3(0.0), n - 1.0);
+          vec3 local = clamp(c - bo, vec3(-0.5), vec3(fb - 0.5));
           // A cell the TF makes empty (its range covers every voxel a sample inside it
-          // interpolates, with one voxel to spare) is leapt over like an empty brick, in a tight
-          // loop as above: the next sample is the first one past the cell's far face. Edge cells
-          // reach to the brick's faces (tend), which bound the leap.
-          float t;
-          vec3 local;
-          bool inside = false;
-          while (true) {
-            t = t0 + (float(k) + 0.5) * Delta;
-            if (t >= tstop) break;
-            vec3 uu = ou + t * du;
-            vec3 c = clamp(uu * n - 0.5, vec3(0.0), n - 1.0);
-            local = clamp(c - bo, vec3(-0.5), vec3(fb - 0.5));
-            uvec3 ci = min(uvec3(max(local, vec3(0.0)) * (1.0 / float(CELL))), uvec3(cb - 1u));
-            uint cidx = ci.x + cb * (ci.y + cb * ci.z);
-            if ((cell_bits[cell_base + (cidx >> 5u)] & (1u << (cidx & 31u))) != 0u) {
-              inside = true;
-              break;
-            }
+          // interpolates, with one voxel to spare) is leapt over like an empty brick: the next
+          // sample is the first one past the cell's far face. Edge cells reach to the brick's
+          // faces (tend), which bound the leap.
+          uvec3 ci = min(uvec3(max(local, vec3(0.0)) * (1.0 / float(CELL))), uvec3(cb - 1u));
+          uint cidx = ci.x + cb * (ci.y + cb * ci.z);
+          if ((cell_bits[cell_base + (cidx >> 5u)] & (1u << (cidx & 31u))) == 0u) {
             vec3 lo = (bo + vec3(ci) * float(CELL) + 0.5) / n;
             vec3 hi = (bo + vec3(ci + 1u) * float(CELL) + 0.5) / n;
             vec3 tc = (mix(lo, hi, dpos) - ou) / du;
             bvec3 open_face = bvec3(dpos.x ? ci.x == cb - 1u : ci.x == 0u, dpos.y ? ci.y == cb - 1u : ci.y == 0u,
                                     dpos.z ? ci.z == cb - 1u : ci.z == 0u);
             tc = mix(tc, vec3(3.0e38), bvec3(uvec3(open_face) | uvec3(lessThan(abs(du), vec3(1e-30)))));
-            float tcell = min(min(tc.x, min(tc.y, tc.z)), tstop);
+            float tcell = min(min(tc.x, min(tc.y, tc.z)), min(tend, t1));
             k = max(k + 1u, uint(max(ceil((tcell - t0) / Delta - 0.5), 0.0)));
             flags |= RAY_LEAPT;
+            continue;
           }
-          if (!inside) break;
           float texel = texel_at(slot_base, local);
           float s = clamp(texel * fr.value_map.x + fr.value_map.y, 0.0, 1.0);
           vec4 c4 = tf_lookup(s);
@@ -282,7 +261,8 @@ void main() {
             }
           }
           k += m;
-        } while (acc.a < ert && t0 + (float(k) + 0.5) * Delta < tstop);
+          if (acc.a >= ert) break;
+        } while (t0 + (float(k) + 0.5) * Delta < min(tend, t1));
       }
       if (acc.a >= ert) flags |= RAY_SATURATED;
       taken = nsamp - st.samples;

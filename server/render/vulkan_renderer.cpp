@@ -614,7 +614,8 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
   ps.classify_ms += ms_since(t_cls);
   if (todo.empty()) return;
 
-  if (!pin) todo.resize(std::min<size_t>(todo.size(), pool_.available()));
+  // Not cut to the free slots: bricks found empty once read take none, and on sparse data most
+  // requests are such (reading stops below when the pool has no slot left).
 
   CacheStats c0 = src_->cache_stats();
   double read_wall = 0;
@@ -643,6 +644,7 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
     std::vector<VkBufferImageCopy> regions;
     std::vector<VkBufferCopy> buffer_regions;
     std::vector<std::pair<uint32_t, uint32_t>> words;
+    bool full = false;
     for (size_t j = 0; j < n; ++j) {
       uint32_t i = todo[base + j];
       learned_[i] = ranges[j];
@@ -653,7 +655,10 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
       }
       uint32_t evicted = BrickPool::kNone;
       uint32_t slot = pool_.allocate(i, &evicted);
-      if (slot == BrickPool::kNone) break;  // everything left is needed by this pass
+      if (slot == BrickPool::kNone) {  // every slot left is needed by this pass
+        full = true;
+        continue;
+      }
       if (evicted != BrickPool::kNone) {
         pt[evicted] = gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY;
         ++ps.bricks_evicted;
@@ -703,7 +708,7 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
     }
     for (auto [i, w] : words) pt[i] = w;
     ps.upload_ms += ms_since(t_up);
-    if (regions.size() + (words.size() - regions.size()) < n) break;  // pool exhausted
+    if (full) break;
   }
   CacheStats c1 = src_->cache_stats();
   ps.cache_hits += c1.hits - c0.hits;
