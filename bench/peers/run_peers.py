@@ -55,7 +55,9 @@ def main():
     ap.add_argument("--step", type=float, default=0.5)
     ap.add_argument("--reps", type=int, default=2)
     ap.add_argument("--engine", default="vulkan", help="gridleap engine: vulkan | reference")
-    ap.add_argument("--preview", type=int, default=4,
+    ap.add_argument("--pool-mb", type=int, default=64,
+                    help="gridleap's brick pool, MiB (the MNI T1 needs ~5 MiB of bricks; the pool is committed at start)")
+    ap.add_argument("--preview", type=int, default=8,
                     help="gridleap's first pass of each frame at 1/N size (its first image); 0: none")
     ap.add_argument("--mappers", default="fixed,gpu")
     ap.add_argument("--tf")
@@ -85,7 +87,7 @@ def main():
                 if name.startswith("gridleap"):
                     j, wall = run_json([a.gridleap, "bench", "render", "--source", a.source, "--size", a.size,
                                         "--engine", a.engine, "--frames", str(a.frames), "--scenario", "rotation",
-                                        "--step", str(a.step), "--preview", str(a.preview),
+                                        "--step", str(a.step), "--preview", str(a.preview), "--pool-mb", str(a.pool_mb),
                                         "--first-image", png] + tf_args)
                     s = j["scenarios"][0]["summary"]
                     r = {"renderer": name, "first_image_ms": j["renderer_init_ms"] + s["first_image_ms"],
@@ -129,7 +131,7 @@ def main():
                 "converged_frame_speedup": s["converged_ms"] / g["converged_ms"],
             }
     out = {"bench": "peers", "source": a.source, "volume": info, "size": a.size, "frames": a.frames,
-           "step": a.step, "reps": a.reps, "engine": a.engine, "preview": a.preview, "reference_wall_s": ref_wall,
+           "step": a.step, "reps": a.reps, "engine": a.engine, "preview": a.preview, "pool_mb": a.pool_mb, "reference_wall_s": ref_wall,
            "summary": summary, "ratios_vtk_over_gridleap": ratios, "runs": runs, "work": work}
     text = json.dumps(out, indent=1)
     print(text)

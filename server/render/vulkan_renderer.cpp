@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <cstring>
 #include <functional>
+#include <future>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -386,6 +387,9 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   staging_ = vk::Buffer(ctx_, staging_slots_ * slot_bytes_, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, true);
 
   create_pipeline();
+  // The pipeline of the usual frame (perspective, greedy, unshaded) compiles while the pool is
+  // committed and the coarsest level loaded: on CPU drivers compiling takes as long as both.
+  std::future<VkPipeline> usual = std::async(std::launch::async, [this] { return pipeline_for(gpu::FRAME_GREEDY); });
   resize_outputs(1, 1);
 
   // The pool is cleared, and so committed, at creation: its memory is the budget --pool-mb
@@ -420,6 +424,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
                          nullptr, 1, &ib);
   });
   load_coarsest();
+  usual.get();
   check_validation("initialisation");
 }
 
@@ -930,7 +935,7 @@ bool VulkanRenderer::pass(PassStats* stats) {
 
   auto t_ray = Clock::now();
   ctx_.run_once([&](VkCommandBuffer cb) {
-    if (reset_rays_) vkCmdFillBuffer(cb, rays_.get(), 0, VK_WHOLE_SIZE, 0);
+    if (reset_rays_) vkCmdFillBuffer(cb, rays_.get(), 0, VkDeviceSize(rw) * rh * sizeof(gpu::RayState), 0);
     vkCmdFillBuffer(cb, hash_.get(), 0, VK_WHOLE_SIZE, 0);
     vkCmdFillBuffer(cb, counters_.get(), 0, VK_WHOLE_SIZE, 0);
     vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
