@@ -39,7 +39,7 @@ def table1(j, out):
     fig, ax = plt.subplots(figsize=(8, 4))
     w = 0.8 / len(bricks)
     for bi, b in enumerate(bricks):
-        ys = [next((r["summary"]["median_frame_ms"] for r in rows if r["dataset"] == d and r["brick"] == b), 0)
+        ys = [next((r["summary"]["median_frame_ms"] for r in rows if r["dataset"] == d and r["brick"] == b and "summary" in r), 0)
               for d in dss]
         ax.bar([i + bi * w for i in range(len(dss))], ys, w, label=f"{b}³")
     ax.set_xticks([i + w * (len(bricks) - 1) / 2 for i in range(len(dss))], [short(d) for d in dss])

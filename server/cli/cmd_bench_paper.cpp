@@ -97,10 +97,16 @@ nlohmann::json table1(Ctx& c) {
     for (int b : c.render_bricks) {
       log("table1 " + ds + " brick " + std::to_string(b));
       auto src = open_source(ds, c.a.cache_mb << 20);
-      auto r = make_renderer(src, config(c, b));
-      auto res = run_scenario(*r, rotation_scenario(c.a.frames), default_tf(), c.p);
-      nlohmann::json j = res.to_json(false);
-      rows.push_back({{"dataset", ds}, {"brick", b}, {"summary", j["summary"]}, {"source", source_json(*src)}});
+      try {
+        auto r = make_renderer(src, config(c, b));
+        auto res = run_scenario(*r, rotation_scenario(c.a.frames), default_tf(), c.p);
+        nlohmann::json j = res.to_json(false);
+        rows.push_back({{"dataset", ds}, {"brick", b}, {"summary", j["summary"]}, {"source", source_json(*src)}});
+      } catch (const Error& e) {
+        // A combination the device cannot hold (a page table past its buffer range) is a row
+        // of the table, not the end of the study.
+        rows.push_back({{"dataset", ds}, {"brick", b}, {"error", e.what()}, {"source", source_json(*src)}});
+      }
     }
   return {{"study", "table1"}, {"what", "per-frame time against render brick size and dataset, over a rotation"},
           {"rows", rows}};
