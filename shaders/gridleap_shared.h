@@ -64,6 +64,7 @@ GLP_CONST(uint, FRAME_FULL_RES, 4u);
 GLP_CONST(uint, FRAME_GREEDY, 8u);
 GLP_CONST(uint, FRAME_DEBUG_CLASS, 16u);
 GLP_CONST(uint, FRAME_DEBUG_LOD, 32u);
+GLP_CONST(uint, FRAME_FRESH, 64u);  // the frame's first pass: every ray starts at its entry, no state to read
 
 GLP_CONST(uint, MAX_LEVELS, 24u);
 GLP_CONST(uint, MAX_PROBES, 10u);   // hash-table probes before a request is dropped

@@ -79,13 +79,19 @@ void main() {
   uint unfinished = 0u;
   if (pix.x < W && pix.y < H) {
     uint idx = pix.y * W + pix.x;
-    RayState st = rays[idx];
+    const uint fflags = FRAME_FLAGS;
+    RayState st;
+    if ((fflags & FRAME_FRESH) != 0u) {
+      st.color = vec4(0.0); st.k = 0u; st.flags = 0u; st.depth = 0.0; st.lod_sum = 0.0; st.samples = 0u;
+      st.pad0 = 0u; st.pad1 = 0u; st.pad2 = 0u;
+    } else {
+      st = rays[idx];
+    }
     uint flags = st.flags;
     vec4 acc = st.color;
     float depth = st.depth;
     float lod_sum = st.lod_sum;
     uint nsamp = st.samples;
-    const uint fflags = FRAME_FLAGS;
     int nl = int(fr.misc.x);
     bool missed = false;
     RayState resume = st;

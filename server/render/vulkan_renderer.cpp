@@ -227,6 +227,7 @@ class VulkanRenderer final : public FrameRenderer {
   vk::UDescriptorSetLayout dsl_;
   vk::UPipelineLayout playout_;
   std::map<uint32_t, vk::UPipeline> pipelines_;  // by FRAME_* flags (pipeline_for)
+  std::mutex pipe_mu_;                            // guards pipelines_
   vk::UDescriptorPool dpool_;
   VkDescriptorSet dset_ = VK_NULL_HANDLE;
 
@@ -267,6 +268,8 @@ class VulkanRenderer final : public FrameRenderer {
   mutable bool image_dirty_ = true, layers_dirty_ = true;
   mutable ImageRGBA image_;
   mutable std::vector<float> depth_, lod_, class_;
+  // Last, so that it is destroyed (waited for) before anything it uses.
+  std::future<void> resume_pipeline_;
 };
 
 VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererConfig& cfg)
@@ -389,7 +392,8 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   create_pipeline();
   // The pipeline of the usual frame (perspective, greedy, unshaded) compiles while the pool is
   // committed and the coarsest level loaded: on CPU drivers compiling takes as long as both.
-  std::future<VkPipeline> usual = std::async(std::launch::async, [this] { return pipeline_for(gpu::FRAME_GREEDY); });
+  std::future<VkPipeline> usual =
+      std::async(std::launch::async, [this] { return pipeline_for(gpu::FRAME_GREEDY | gpu::FRAME_FRESH); });
   resize_outputs(1, 1);
 
   // The pool is cleared, and so committed, at creation: its memory is the budget --pool-mb
@@ -426,9 +430,12 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   load_coarsest();
   usual.get();
   check_validation("initialisation");
+  // The passes after a frame's first resume their rays: that variant compiles in the background.
+  resume_pipeline_ = std::async(std::launch::async, [this] { pipeline_for(gpu::FRAME_GREEDY); });
 }
 
 VulkanRenderer::~VulkanRenderer() {
+  if (resume_pipeline_.valid()) resume_pipeline_.wait();
   stop_classifier();
   vkDeviceWaitIdle(ctx_.device());
 }
@@ -517,6 +524,7 @@ void VulkanRenderer::create_pipeline() {
 // execute both sides of a divergent branch with lanes masked off; the shading gradient alone,
 // run masked for every sample of an unshaded frame, cost 2.5x (docs/bench/render.md).
 VkPipeline VulkanRenderer::pipeline_for(uint32_t flags) {
+  std::lock_guard<std::mutex> lk(pipe_mu_);  // the background compile of the constructor
   auto it = pipelines_.find(flags);
   if (it != pipelines_.end()) return it->second.get();
   uint32_t spec[4] = {wg_x_, wg_y_, uint32_t(vf_.bytes), flags};
@@ -864,6 +872,9 @@ uint32_t VulkanRenderer::frame_flags() const {
   if (p_.strategy == Strategy::Greedy) flags |= gpu::FRAME_GREEDY;
   if (p_.debug == DebugView::Classification) flags |= gpu::FRAME_DEBUG_CLASS;
   if (p_.debug == DebugView::Lod) flags |= gpu::FRAME_DEBUG_LOD;
+  // A frame's first pass starts every ray afresh: its pipeline reads no ray state (and the
+  // buffer needs no clearing), and writes every ray's.
+  if (reset_rays_) flags |= gpu::FRAME_FRESH;
   return flags;
 }
 
@@ -935,7 +946,6 @@ bool VulkanRenderer::pass(PassStats* stats) {
 
   auto t_ray = Clock::now();
   ctx_.run_once([&](VkCommandBuffer cb) {
-    if (reset_rays_) vkCmdFillBuffer(cb, rays_.get(), 0, VkDeviceSize(rw) * rh * sizeof(gpu::RayState), 0);
     vkCmdFillBuffer(cb, hash_.get(), 0, VK_WHOLE_SIZE, 0);
     vkCmdFillBuffer(cb, counters_.get(), 0, VK_WHOLE_SIZE, 0);
     vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
