@@ -91,6 +91,14 @@ std::string make_store(Ctx& c, const std::string& spec, int64_t B, const std::st
   return p.string();
 }
 
+// A study's rows so far, written after each one: a long run that is stopped keeps what it
+// measured (OUT/<study>.partial.json, removed once the study's file is written).
+void checkpoint(const Ctx& c, const char* study, const nlohmann::json& rows) {
+  std::string s = nlohmann::json({{"study", study}, {"partial", true}, {"rows", rows}}).dump(1) + "\n";
+  write_file_atomic((fs::path(c.a.out) / (std::string(study) + ".partial.json")).string(),
+                    std::vector<uint8_t>(s.begin(), s.end()));
+}
+
 nlohmann::json table1(Ctx& c) {
   nlohmann::json rows = nlohmann::json::array();
   for (const auto& ds : c.datasets)
@@ -102,6 +110,7 @@ nlohmann::json table1(Ctx& c) {
         auto res = run_scenario(*r, rotation_scenario(c.a.frames), default_tf(), c.p);
         nlohmann::json j = res.to_json(false);
         rows.push_back({{"dataset", ds}, {"brick", b}, {"summary", j["summary"]}, {"source", source_json(*src)}});
+        checkpoint(c, "table1", rows);
       } catch (const Error& e) {
         // A combination the device cannot hold (a page table past its buffer range) is a row
         // of the table, not the end of the study.
@@ -128,6 +137,7 @@ nlohmann::json fig4(Ctx& c) {
                       {"render_brick", 32}, {"summary", res.to_json(false)["summary"]},
                       {"cache", {{"hits", cs.hits}, {"misses", cs.misses}, {"io_ms", cs.io_ms},
                                  {"decompress_ms", cs.decompress_ms}}}});
+      checkpoint(c, "fig4", rows);
     }
   return {{"study", "fig4"}, {"what", "time per pipeline stage over a rotation, disk bricks native (32) vs rebricked (256 -> 32)"},
           {"rows", rows}};
@@ -151,6 +161,7 @@ nlohmann::json fig5(Ctx& c) {
         by_brick.push_back({{"dataset", ds}, {"brick", b}, {"scenario", sc.name}, {"data_bytes", data},
                             {"working_set_bytes", per_frame},
                             {"working_set_bytes_max", res.to_json(false)["summary"]["working_set_bytes_max"]}});
+        checkpoint(c, "fig5", {{"by_brick", by_brick}, {"by_screen", by_screen}});
       }
     for (const auto& scr : c.screens) {
       log("fig5 " + ds + " screen " + scr);
@@ -161,6 +172,7 @@ nlohmann::json fig5(Ctx& c) {
       by_screen.push_back({{"dataset", ds}, {"screen", scr}, {"pixels", p.width * p.height}, {"brick", 32},
                            {"data_bytes", data},
                            {"working_set_bytes_max", res.to_json(false)["summary"]["working_set_bytes_max"]}});
+      checkpoint(c, "fig5", {{"by_brick", by_brick}, {"by_screen", by_screen}});
     }
   }
   return {{"study", "fig5"}, {"what", "working set against brick size (rotation, zoom-in) and screen size, next to the data size"},
@@ -189,6 +201,7 @@ nlohmann::json fig6_8(Ctx& c) {
                       {"ghost_overhead_analytic", analytic}, {"build_seconds", ir.seconds},
                       {"io_ms", cs.io_ms}, {"decompress_ms", cs.decompress_ms}, {"cache_misses", cs.misses},
                       {"zoom_summary", res.to_json(false)["summary"]}});
+      checkpoint(c, "fig6_8", rows);
     }
   return {{"study", "fig6_8"}, {"dataset", c.mandel_small},
           {"what", "ghost overhead (Fig 6), I/O and decompression time of a cold zoom-in (Fig 7), build time (Fig 8) against disk brick size"},
@@ -348,6 +361,8 @@ gridleap::cli::Register reg("bench-paper", 81, [](CLI::App& app, gridleap::cli::
       j["peak_rss_bytes"] = peak_rss_bytes();
       std::string s = j.dump(1) + "\n";
       write_file_atomic((fs::path(a->out) / (name + ".json")).string(), std::vector<uint8_t>(s.begin(), s.end()));
+      std::error_code ec;
+      fs::remove(fs::path(a->out) / (name + ".partial.json"), ec);
       std::printf("%s\n", nlohmann::json({{"study", name}, {"file", (fs::path(a->out) / (name + ".json")).string()},
                                           {"seconds", j["seconds"]}, {"ok", !j.contains("error")}}).dump().c_str());
       std::fflush(stdout);
