@@ -22,6 +22,8 @@ using namespace gridleap::batch;
 
 struct PaperArgs {
   std::string out, engine = "vulkan", size, only, mni, work;
+  std::vector<std::string> datasets;  // replaces Table 1's dataset list
+  std::vector<int> render_bricks;     // replaces the render brick sizes of Table 1 and Fig 5
   int frames = 0, threads = 0;
   uint64_t pool_mb = 512, cache_mb = 1024;
   bool quick = false, keep_stores = false;
@@ -293,6 +295,10 @@ gridleap::cli::Register reg("bench-paper", 81, [](CLI::App& app, gridleap::cli::
   sub->add_option("--size", a->size, "viewport WxH (default 1920x1080; --quick 320x180)");
   sub->add_option("--frames", a->frames, "frames per rotation or zoom (default 36; --quick 4)");
   sub->add_option("--only", a->only, "comma-separated studies: table1,fig4,fig5,fig6_8,fig9,tf_change,hash_size");
+  sub->add_option("--datasets", a->datasets, "comma-separated sources for Table 1 instead of the MNI volume and the default list")
+      ->delimiter(',');
+  sub->add_option("--render-bricks", a->render_bricks, "comma-separated render brick sizes (16, 32, 64) for Table 1 and Figure 5")
+      ->delimiter(',');
   sub->add_option("--mni", a->mni, "the MNI volume (store or NIfTI); default data/stores/mni152_t1.glstore if present");
   sub->add_option("--work", a->work, "folder for the stores the studies build (default OUT/stores)");
   sub->add_option("--pool-mb", a->pool_mb, "GPU brick pool")->capture_default_str();
@@ -323,7 +329,14 @@ gridleap::cli::Register reg("bench-paper", 81, [](CLI::App& app, gridleap::cli::
       c.disk_bricks = {16, 32, 64, 128, 256};
       c.screens = {"480x270", "960x540", "1920x1080", "3840x2160"};
     }
-    if (!c.a.mni.empty()) c.datasets.insert(c.datasets.begin(), c.a.mni);
+    if (!a->datasets.empty()) c.datasets = a->datasets;
+    if (!a->render_bricks.empty()) {
+      for (int b : a->render_bricks)
+        if (b != 16 && b != 32 && b != 64)
+          throw UsageError("--render-bricks: " + std::to_string(b) + " is not 16, 32 or 64");
+      c.render_bricks = a->render_bricks;
+    }
+    if (!c.a.mni.empty() && a->datasets.empty()) c.datasets.insert(c.datasets.begin(), c.a.mni);
     fs::create_directories(a->out);
     c.work = a->work.empty() ? fs::path(a->out) / "stores" : fs::path(a->work);
     fs::create_directories(c.work);

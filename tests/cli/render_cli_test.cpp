@@ -156,3 +156,23 @@ TEST_F(RenderCli, UsageErrorsExitTwo) {
   EXPECT_EQ(run("render -o " + out.string()).rc, 2);
   EXPECT_FALSE(fs::exists(out));
 }
+
+// `bench paper --datasets/--render-bricks` narrow Table 1 to the rows asked for (how a long
+// full-size run is split across processes).
+TEST_F(RenderCli, BenchPaperTable1TakesDatasetsAndBricks) {
+  fs::path out = dir / "paper";
+  Result r = run("bench paper --engine reference --size 16x12 --frames 2 --only table1 --out " + out.string() +
+                 " --datasets 'procedural:marschner-lobb?size=16' --render-bricks 16");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  std::ifstream f(out / "table1.json");
+  auto j = nlohmann::json::parse(f);
+  ASSERT_EQ(j["rows"].size(), 1u) << j.dump();
+  EXPECT_EQ(j["rows"][0]["dataset"], "procedural:marschner-lobb?size=16");
+  EXPECT_EQ(j["rows"][0]["brick"], 16);
+  EXPECT_EQ(j["rows"][0]["summary"]["converged_frames"], 2);
+  EXPECT_FALSE(fs::exists(out / "table1.partial.json"));
+
+  r = run("bench paper --engine reference --only table1 --out " + out.string() + " --render-bricks 16,48");
+  EXPECT_EQ(r.rc, 2) << r.out;
+  EXPECT_NE(r.out.find("--render-bricks: 48"), std::string::npos) << r.out;
+}
