@@ -44,6 +44,10 @@ def table1(j, out):
         ax.bar([i + bi * w for i in range(len(dss))], ys, w, label=f"{b}³")
     ax.set_xticks([i + w * (len(bricks) - 1) / 2 for i in range(len(dss))], [short(d) for d in dss])
     ax.set_ylabel("median ms per frame (rotation)")
+    pos = [y for b in bricks for r in rows if r["brick"] == b and "summary" in r
+           for y in [r["summary"]["median_frame_ms"]] if y > 0]
+    if pos and max(pos) > 20 * min(pos):  # datasets of very different cost: keep each readable
+        ax.set_yscale("log")
     ax.set_title("Table 1: per-frame time against brick size")
     ax.legend(title="render brick")
     fig.tight_layout()
