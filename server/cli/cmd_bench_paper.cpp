@@ -149,6 +149,7 @@ nlohmann::json fig5(Ctx& c) {
   nlohmann::json by_brick = nlohmann::json::array(), by_screen = nlohmann::json::array();
   std::vector<std::string> inputs = {c.mandel};
   if (!c.a.mni.empty()) inputs.push_back(c.a.mni);
+  if (!c.a.datasets.empty()) inputs = c.a.datasets;
   for (const auto& ds : inputs) {
     auto src = open_source(ds, c.a.cache_mb << 20);
     uint64_t data = virtual_bytes(src->info());
@@ -169,11 +170,18 @@ nlohmann::json fig5(Ctx& c) {
       log("fig5 " + ds + " screen " + scr);
       FrameParams p = c.p;
       parse_size(scr, &p.width, &p.height, "screen");
-      auto r = make_renderer(src, config(c, 32));
-      auto res = run_scenario(*r, rotation_scenario(c.a.frames), default_tf(), p);
-      by_screen.push_back({{"dataset", ds}, {"screen", scr}, {"pixels", p.width * p.height}, {"brick", 32},
-                           {"data_bytes", data},
-                           {"working_set_bytes_max", res.to_json(false)["summary"]["working_set_bytes_max"]}});
+      try {
+        auto r = make_renderer(src, config(c, 32));
+        auto res = run_scenario(*r, rotation_scenario(c.a.frames), default_tf(), p);
+        by_screen.push_back({{"dataset", ds}, {"screen", scr}, {"pixels", p.width * p.height}, {"brick", 32},
+                             {"data_bytes", data},
+                             {"working_set_bytes_max", res.to_json(false)["summary"]["working_set_bytes_max"]}});
+      } catch (const Error& e) {
+        // A screen the device cannot hold (lavapipe's storage-buffer range at 4K) is a row of
+        // the figure, not the end of the study.
+        by_screen.push_back({{"dataset", ds}, {"screen", scr}, {"pixels", p.width * p.height}, {"brick", 32},
+                             {"data_bytes", data}, {"error", e.what()}});
+      }
       checkpoint(c, "fig5", {{"by_brick", by_brick}, {"by_screen", by_screen}});
     }
   }
@@ -295,7 +303,7 @@ gridleap::cli::Register reg("bench-paper", 81, [](CLI::App& app, gridleap::cli::
   sub->add_option("--size", a->size, "viewport WxH (default 1920x1080; --quick 320x180)");
   sub->add_option("--frames", a->frames, "frames per rotation or zoom (default 36; --quick 4)");
   sub->add_option("--only", a->only, "comma-separated studies: table1,fig4,fig5,fig6_8,fig9,tf_change,hash_size");
-  sub->add_option("--datasets", a->datasets, "comma-separated sources for Table 1 instead of the MNI volume and the default list")
+  sub->add_option("--datasets", a->datasets, "comma-separated sources for Table 1 and Figure 5 instead of the MNI volume and the default ones")
       ->delimiter(',');
   sub->add_option("--render-bricks", a->render_bricks, "comma-separated render brick sizes (16, 32, 64) for Table 1 and Figure 5")
       ->delimiter(',');
