@@ -382,8 +382,9 @@ gridleap::cli::Register reg("bench-paper", 81, [](CLI::App& app, gridleap::cli::
       j["peak_rss_bytes"] = peak_rss_bytes();
       std::string s = j.dump(1) + "\n";
       write_file_atomic((fs::path(a->out) / (name + ".json")).string(), std::vector<uint8_t>(s.begin(), s.end()));
+      // A failed study keeps its checkpoint: the rows it measured before failing.
       std::error_code ec;
-      fs::remove(fs::path(a->out) / (name + ".partial.json"), ec);
+      if (!j.contains("error")) fs::remove(fs::path(a->out) / (name + ".partial.json"), ec);
       std::printf("%s\n", nlohmann::json({{"study", name}, {"file", (fs::path(a->out) / (name + ".json")).string()},
                                           {"seconds", j["seconds"]}, {"ok", !j.contains("error")}}).dump().c_str());
       std::fflush(stdout);
