@@ -93,6 +93,8 @@ def fig5(j, out):
     ax = axs[1]
     for d in dict.fromkeys(r["dataset"] for r in j["by_screen"]):
         rs = [r for r in j["by_screen"] if r["dataset"] == d and "error" not in r]
+        if not rs:
+            continue
         ax.plot([r["pixels"] for r in rs], [r["working_set_bytes_max"] / MB for r in rs], "o-", label=short(d))
         ax.axhline(rs[0]["data_bytes"] / MB, ls=":", c="grey")
     ax.set_xscale("log")

@@ -22,7 +22,7 @@ using namespace gridleap::batch;
 
 struct PaperArgs {
   std::string out, engine = "vulkan", size, only, mni, work;
-  std::vector<std::string> datasets;  // replaces Table 1's dataset list
+  std::vector<std::string> datasets;  // replaces the sources of Table 1 and Fig 5
   std::vector<int> render_bricks;     // replaces the render brick sizes of Table 1 and Fig 5
   int frames = 0, threads = 0;
   uint64_t pool_mb = 512, cache_mb = 1024;
