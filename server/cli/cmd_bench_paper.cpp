@@ -287,6 +287,7 @@ nlohmann::json hash_size(Ctx& c) {
     rows.push_back({{"hash_size", h}, {"converged", f.converged}, {"passes", f.passes}, {"wall_ms", f.wall_ms},
                     {"requests_dropped", f.total.requests_dropped}, {"bricks_requested", f.total.bricks_requested},
                     {"bricks_loaded", f.total.bricks_loaded}});
+    checkpoint(c, "hash_size", rows);
   }
   return {{"study", "hash_size"}, {"dataset", c.mandel},
           {"what", "missing-brick hash table size against dropped requests and passes to convergence (cold frame)"},
