@@ -172,8 +172,12 @@ def hash_size(j, out):
     ax2 = ax.twinx()
     ax2.plot(hs, [r["passes"] for r in rows], "s--", c="C1", label="passes to convergence")
     ax2.set_ylabel("passes")
+    drops = [r["requests_dropped"] for r in rows if r["requests_dropped"] > 0]
+    if drops and max(drops) > 20 * min(drops):  # passes fall as 1/size: a straight line on log axes
+        ax.set_yscale("log")
+        ax2.set_yscale("log")
     ax.set_title("Hash-table size")
-    fig.legend(loc="upper right")
+    fig.legend(loc="center right")
     fig.tight_layout()
     fig.savefig(out)
 
