@@ -77,7 +77,7 @@ def fig5(j, out):
     ax = axs[0]
     for sc, mk in (("rotation", "o-"), ("zoom", "s--")):
         for d in dict.fromkeys(r["dataset"] for r in j["by_brick"]):
-            rs = [r for r in j["by_brick"] if r["dataset"] == d and r["scenario"] == sc]
+            rs = [r for r in j["by_brick"] if r["dataset"] == d and r["scenario"] == sc and "error" not in r]
             if rs:
                 ax.plot([r["brick"] for r in rs], [r["working_set_bytes_max"] / MB for r in rs], mk,
                         label=f"{short(d)} {sc}")

@@ -101,23 +101,31 @@ void checkpoint(const Ctx& c, const char* study, const nlohmann::json& rows) {
                     std::vector<uint8_t>(s.begin(), s.end()));
 }
 
+// One measured row of a study. A combination the device cannot hold (a page table or a ray
+// state past its storage-buffer range: Mandelbulb 8192^3 at brick 16, a 4K screen on lavapipe)
+// becomes the row's "error", not the end of the study.
+template <class Measure>
+nlohmann::json row_or_error(nlohmann::json row, Measure measure) {
+  try {
+    measure(row);
+  } catch (const Error& e) {
+    row["error"] = e.what();
+  }
+  return row;
+}
+
 nlohmann::json table1(Ctx& c) {
   nlohmann::json rows = nlohmann::json::array();
   for (const auto& ds : c.datasets)
     for (int b : c.render_bricks) {
       log("table1 " + ds + " brick " + std::to_string(b));
       auto src = open_source(ds, c.a.cache_mb << 20);
-      try {
+      rows.push_back(row_or_error({{"dataset", ds}, {"brick", b}, {"source", source_json(*src)}}, [&](nlohmann::json& row) {
         auto r = make_renderer(src, config(c, b));
         auto res = run_scenario(*r, rotation_scenario(c.a.frames), default_tf(), c.p);
-        nlohmann::json j = res.to_json(false);
-        rows.push_back({{"dataset", ds}, {"brick", b}, {"summary", j["summary"]}, {"source", source_json(*src)}});
-        checkpoint(c, "table1", rows);
-      } catch (const Error& e) {
-        // A combination the device cannot hold (a page table past its buffer range) is a row
-        // of the table, not the end of the study.
-        rows.push_back({{"dataset", ds}, {"brick", b}, {"error", e.what()}, {"source", source_json(*src)}});
-      }
+        row["summary"] = res.to_json(false)["summary"];
+      }));
+      checkpoint(c, "table1", rows);
     }
   return {{"study", "table1"}, {"what", "per-frame time against render brick size and dataset, over a rotation"},
           {"rows", rows}};
@@ -156,32 +164,29 @@ nlohmann::json fig5(Ctx& c) {
     for (int b : c.render_bricks)
       for (int zoom = 0; zoom < 2; ++zoom) {
         log("fig5 " + ds + " brick " + std::to_string(b) + (zoom ? " zoom" : " rotation"));
-        auto r = make_renderer(src, config(c, b));
         auto sc = zoom ? zoom_scenario(c.a.frames) : rotation_scenario(c.a.frames);
-        auto res = run_scenario(*r, sc, default_tf(), c.p);
-        nlohmann::json per_frame = nlohmann::json::array();
-        for (auto& f : res.frames) per_frame.push_back(f.total.working_set_bytes);
-        by_brick.push_back({{"dataset", ds}, {"brick", b}, {"scenario", sc.name}, {"data_bytes", data},
-                            {"working_set_bytes", per_frame},
-                            {"working_set_bytes_max", res.to_json(false)["summary"]["working_set_bytes_max"]}});
+        by_brick.push_back(row_or_error({{"dataset", ds}, {"brick", b}, {"scenario", sc.name}, {"data_bytes", data}},
+                                        [&](nlohmann::json& row) {
+          auto r = make_renderer(src, config(c, b));
+          auto res = run_scenario(*r, sc, default_tf(), c.p);
+          nlohmann::json per_frame = nlohmann::json::array();
+          for (auto& f : res.frames) per_frame.push_back(f.total.working_set_bytes);
+          row["working_set_bytes"] = per_frame;
+          row["working_set_bytes_max"] = res.to_json(false)["summary"]["working_set_bytes_max"];
+        }));
         checkpoint(c, "fig5", {{"by_brick", by_brick}, {"by_screen", by_screen}});
       }
     for (const auto& scr : c.screens) {
       log("fig5 " + ds + " screen " + scr);
       FrameParams p = c.p;
       parse_size(scr, &p.width, &p.height, "screen");
-      try {
-        auto r = make_renderer(src, config(c, 32));
-        auto res = run_scenario(*r, rotation_scenario(c.a.frames), default_tf(), p);
-        by_screen.push_back({{"dataset", ds}, {"screen", scr}, {"pixels", p.width * p.height}, {"brick", 32},
-                             {"data_bytes", data},
-                             {"working_set_bytes_max", res.to_json(false)["summary"]["working_set_bytes_max"]}});
-      } catch (const Error& e) {
-        // A screen the device cannot hold (lavapipe's storage-buffer range at 4K) is a row of
-        // the figure, not the end of the study.
-        by_screen.push_back({{"dataset", ds}, {"screen", scr}, {"pixels", p.width * p.height}, {"brick", 32},
-                             {"data_bytes", data}, {"error", e.what()}});
-      }
+      by_screen.push_back(row_or_error(
+          {{"dataset", ds}, {"screen", scr}, {"pixels", p.width * p.height}, {"brick", 32}, {"data_bytes", data}},
+          [&](nlohmann::json& row) {
+            auto r = make_renderer(src, config(c, 32));
+            auto res = run_scenario(*r, rotation_scenario(c.a.frames), default_tf(), p);
+            row["working_set_bytes_max"] = res.to_json(false)["summary"]["working_set_bytes_max"];
+          }));
       checkpoint(c, "fig5", {{"by_brick", by_brick}, {"by_screen", by_screen}});
     }
   }
