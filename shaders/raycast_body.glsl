@@ -129,31 +129,31 @@ void main() {
       uint last_up[4] = uint[4](0u, 0u, 0u, 0u);  // greedy: last key reported per level above
       bool shading = (fflags & FRAME_SHADING) != 0u;
 
-      while (t1 > t0) {
-        float tk = t0 + (float(k) + 0.5) * Delta;
-        if (tk >= t1 || acc.a >= ert) break;
-        vec3 u = ou + tk * du;
-        int L = 0;
-        if ((fflags & FRAME_FULL_RES) == 0u) {
-          // Level for at most pixel_error pixels of error: floor(log2(f * depth / s0)).
-          float lf = (fflags & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * tk, 1e-30)));
-          L = clamp(int(lf), 0, nl - 1);
-        }
-        ivec3 bk = brick_at(L, u);
-        uint pi = page_index(L, bk);
-        uint w = page[pi];
-        float texit = brick_exit(L, bk, ou, du);
-        uint wf = w & PT_FLAG_MASK;
-        if (wf == PT_EMPTY || wf == PT_EMPTY_TREE) {
-          flags |= RAY_LEAPT;
-          k = max(k + 1u, uint(max(ceil((texit - t0) / Delta - 0.5), 0.0)));
-          continue;
-        }
-        int Ls = L;
-        ivec3 bks = bk;
-        uint ws = w;
-        float tend = texit;
-        if (wf == PT_MISSING) {
+      // lavapipe-style SIMD drivers run every statement of a loop body for the whole subgroup,
+      // masked, whatever the branches: the missing-brick code (reports, the search for a
+      // coarser resident level) therefore sits outside the brick loop. A lane that meets a
+      // missing brick leaves the brick loop (`pend`); the subgroup handles all such lanes here,
+      // once per round, and they resume in the brick loop on the coarser brick (`forced`). A
+      // warm frame, where nothing is missing, runs this block once per ray instead of once per
+      // brick crossing (docs/bench/render.md).
+      bool pend = false, forced = false;
+      int fLs = 0;
+      ivec3 fbks = ivec3(0);
+      uint fws = 0u;
+      float ftend = 0.0;
+      do {
+        if (pend) {
+          pend = false;
+          float tk = t0 + (float(k) + 0.5) * Delta;
+          vec3 u = ou + tk * du;
+          int L = 0;
+          if ((fflags & FRAME_FULL_RES) == 0u) {
+            float lf = (fflags & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * tk, 1e-30)));
+            L = clamp(int(lf), 0, nl - 1);
+          }
+          ivec3 bk = brick_at(L, u);
+          uint pi = page_index(L, bk);
+          float texit = brick_exit(L, bk, ou, du);
           if (!missed) {
             if (!report_missing(pi + 1u, fr.misc.z)) drops += 1u;
           } else if (pi + 1u != last_key) {
@@ -167,6 +167,9 @@ void main() {
             resume.depth = depth; resume.lod_sum = lod_sum; resume.samples = nsamp;
           }
           // The finest coarser level that is on the GPU (the coarsest always is).
+          int Ls;
+          ivec3 bks = bk;
+          uint ws = 0u;
           for (Ls = L + 1; Ls < nl; ++Ls) {
             bks = brick_at(Ls, u);
             uint pis = page_index(Ls, bks);
@@ -183,13 +186,46 @@ void main() {
           uint wsf = ws & PT_FLAG_MASK;
           if (Ls >= nl || wsf == PT_EMPTY_TREE) {
             k = max(k + 1u, uint(max(ceil((texit - t0) / Delta - 0.5), 0.0)));
-            continue;
+          } else {
+            float tend = min(texit, brick_exit(Ls, bks, ou, du));
+            if (wsf == PT_EMPTY) {
+              k = max(k + 1u, uint(max(ceil((tend - t0) / Delta - 0.5), 0.0)));
+            } else {
+              forced = true;
+              fLs = Ls; fbks = bks; fws = ws; ftend = tend;
+            }
           }
-          tend = min(texit, brick_exit(Ls, bks, ou, du));
-          if (wsf == PT_EMPTY) {
-            k = max(k + 1u, uint(max(ceil((tend - t0) / Delta - 0.5), 0.0)));
-            continue;
-          }
+        }
+      while (t1 > t0) {
+        float tk = t0 + (float(k) + 0.5) * Delta;
+        if (tk >= t1 || acc.a >= ert) break;
+        vec3 u = ou + tk * du;
+        int L = 0;
+        if ((fflags & FRAME_FULL_RES) == 0u) {
+          // Level for at most pixel_error pixels of error: floor(log2(f * depth / s0)).
+          float lf = (fflags & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * tk, 1e-30)));
+          L = clamp(int(lf), 0, nl - 1);
+        }
+        ivec3 bk = brick_at(L, u);
+        uint pi = page_index(L, bk);
+        uint w = page[pi];
+        float texit = brick_exit(L, bk, ou, du);
+        uint wf = w & PT_FLAG_MASK;
+        int Ls = L;
+        ivec3 bks = bk;
+        uint ws = w;
+        float tend = texit;
+        if (forced) {
+          // The coarser brick the missing-brick block chose for this very sample.
+          forced = false;
+          Ls = fLs; bks = fbks; ws = fws; tend = ftend;
+        } else if (wf == PT_EMPTY || wf == PT_EMPTY_TREE) {
+          flags |= RAY_LEAPT;
+          k = max(k + 1u, uint(max(ceil((texit - t0) / Delta - 0.5), 0.0)));
+          continue;
+        } else if (wf == PT_MISSING) {
+          pend = true;
+          break;
         }
         uint slot = ws & PT_SLOT_MASK;
         // Marks tell the pager what this pass used; odd marks (used after the ray first lacked
@@ -270,6 +306,7 @@ void main() {
           if (acc.a >= ert) break;
         } while (t0 + (float(k) + 0.5) * Delta < min(tend, t1));
       }
+      } while (pend);
       if (acc.a >= ert) flags |= RAY_SATURATED;
       taken = nsamp - st.samples;
     }
