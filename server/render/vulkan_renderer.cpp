@@ -60,6 +60,37 @@ VoxelFormat voxel_format(DType t) {
   return {VK_FORMAT_R8_UNORM, 1, 255.0, 0.0};
 }
 
+// The buffer pool's record of voxel (x, y, z): the 8 values a trilinear sample whose lowest
+// corner is that voxel reads, (x + dx, y + dy, z + dz) with dx fastest, then dy, dz (clamped at
+// the slot's far faces, which no sample's lowest corner reaches). One record is one load:
+// CPU drivers loop lane by lane over every storage-buffer load at divergent addresses, and 8
+// loads a sample were the largest cost of a pass (docs/bench/render.md).
+template <typename T>
+void expand_corners(const void* in, int S, void* out) {
+  const T* v = static_cast<const T*>(in);
+  T* o = static_cast<T*>(out);
+  auto at = [&](int x, int y, int z) { return v[size_t(x) + size_t(S) * (size_t(y) + size_t(S) * size_t(z))]; };
+  for (int z = 0; z < S; ++z) {
+    int z1 = std::min(z + 1, S - 1);
+    for (int y = 0; y < S; ++y) {
+      int y1 = std::min(y + 1, S - 1);
+      for (int x = 0; x < S; ++x, o += 8) {
+        int x1 = std::min(x + 1, S - 1);
+        o[0] = at(x, y, z), o[1] = at(x1, y, z), o[2] = at(x, y1, z), o[3] = at(x1, y1, z);
+        o[4] = at(x, y, z1), o[5] = at(x1, y, z1), o[6] = at(x, y1, z1), o[7] = at(x1, y1, z1);
+      }
+    }
+  }
+}
+
+void expand_corners(size_t bytes, const void* in, int S, void* out) {
+  switch (bytes) {
+    case 1: return expand_corners<uint8_t>(in, S, out);
+    case 2: return expand_corners<uint16_t>(in, S, out);
+    default: return expand_corners<uint32_t>(in, S, out);
+  }
+}
+
 template <typename T>
 std::array<float, 2> minmax_of(const void* p, size_t n) {
   const T* v = static_cast<const T*>(p);
@@ -212,7 +243,8 @@ class VulkanRenderer final : public FrameRenderer {
   VoxelFormat vf_;
   PageLayout layout_;
   int b_ = 32, S_ = 36;
-  size_t slot_voxels_ = 0, slot_bytes_ = 0;
+  size_t slot_voxels_ = 0, slot_bytes_ = 0;  // a render brick's voxels and data bytes
+  size_t dev_slot_bytes_ = 0;  // bytes of a pool slot on the device: slot_bytes_, or 8x for the corner buffer
   uint32_t px_ = 1, py_ = 1, pz_ = 1;
   uint32_t wg_x_ = 8, wg_y_ = 8;
 
@@ -311,10 +343,11 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
 
   // The atlas: as cubic as the device's 3D image limit allows, holding pool_mb of slots.
   const auto& lim = ctx_.props().limits;
-  uint64_t want = std::max<uint64_t>(1, (cfg.pool_mb << 20) / slot_bytes_);
   // CPU drivers filter textures in software, several times slower than reading a buffer
-  // (docs/bench/render.md): there the pool is a storage buffer when it fits one binding.
-  bool fits_buffer = want * slot_bytes_ <= lim.maxStorageBufferRange;
+  // (docs/bench/render.md): there the pool is a storage buffer when it fits one binding. Its
+  // slots hold 8-corner records (expand_corners), so the same pool_mb holds 8x fewer bricks.
+  uint64_t want_buffer = std::max<uint64_t>(1, (cfg.pool_mb << 20) / (8 * slot_bytes_));
+  bool fits_buffer = want_buffer * 8 * slot_bytes_ <= lim.maxStorageBufferRange;
   buffer_pool_ = ctx_.props().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU && fits_buffer;
   if (const char* m = std::getenv("GRIDLEAP_VK_POOL"); m && *m) {
     std::string mode(m);
@@ -329,6 +362,8 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
       throw UsageError("GRIDLEAP_VK_POOL: '" + mode + "' is neither image nor buffer");
     }
   }
+  dev_slot_bytes_ = buffer_pool_ ? 8 * slot_bytes_ : slot_bytes_;
+  uint64_t want = std::max<uint64_t>(1, (cfg.pool_mb << 20) / dev_slot_bytes_);
   uint32_t max_per_axis = lim.maxImageDimension3D / uint32_t(S_);
   if (max_per_axis == 0) throw Error("vulkan: 3D images too small for bricks of " + std::to_string(b_));
   px_ = std::min<uint32_t>(max_per_axis, uint32_t(std::ceil(std::cbrt(double(want)))));
@@ -340,14 +375,14 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   uint64_t coarsest = uint64_t(top.grid[0] * top.grid[1] * top.grid[2]);
   if (slots < coarsest + 1)
     throw UsageError("--pool-mb " + std::to_string(cfg.pool_mb) + ": too small to hold the coarsest level (" +
-                     std::to_string(coarsest) + " bricks of " + std::to_string(slot_bytes_) + " bytes) and one more");
+                     std::to_string(coarsest) + " bricks of " + std::to_string(dev_slot_bytes_) + " bytes) and one more");
   uint64_t pt_bytes = layout_.total() * 4;
   if (pt_bytes > lim.maxStorageBufferRange)
     throw Error("vulkan: page table of " + std::to_string(layout_.total()) + " bricks exceeds the device's " +
                 std::to_string(lim.maxStorageBufferRange) + "-byte storage buffers; use a larger --brick");
 
   if (buffer_pool_)
-    pool_buf_ = vk::Buffer(ctx_, slots * slot_bytes_, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+    pool_buf_ = vk::Buffer(ctx_, slots * dev_slot_bytes_, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
                            false);
   else
     atlas_ = vk::Image3D(ctx_, vf_.format, px_ * S_, py_ * S_, pz_ * S_);
@@ -385,9 +420,9 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   counters_ = vk::Buffer(ctx_, sizeof(gpu::Counters), storage, true);
   cells_ = vk::Buffer(ctx_, slots * cwords_ * 4, storage, true);
   std::memset(cells_.mapped(), 0xFF, slots * cwords_ * 4);  // every cell visible until classified
-  size_t staging_bytes = std::min<size_t>(size_t(64) << 20, std::max<size_t>(slot_bytes_, (cfg.pool_mb << 20)));
-  staging_slots_ = std::max<size_t>(1, staging_bytes / slot_bytes_);
-  staging_ = vk::Buffer(ctx_, staging_slots_ * slot_bytes_, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, true);
+  size_t staging_bytes = std::min<size_t>(size_t(64) << 20, std::max<size_t>(dev_slot_bytes_, (cfg.pool_mb << 20)));
+  staging_slots_ = std::max<size_t>(1, staging_bytes / dev_slot_bytes_);
+  staging_ = vk::Buffer(ctx_, staging_slots_ * dev_slot_bytes_, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, true);
 
   create_pipeline();
   // The pipeline of the usual frame (perspective, greedy, unshaded) compiles while the pool is
@@ -642,7 +677,9 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
       int L;
       Dims3 bk;
       GL_CHECK(layout_.decode(todo[base + j], &L, &bk));
-      void* out = stage + j * slot_bytes_;
+      // The buffer pool's records are built from the brick read into a scratch buffer.
+      std::vector<uint8_t> scratch(buffer_pool_ ? slot_bytes_ : 0);
+      void* out = buffer_pool_ ? static_cast<void*>(scratch.data()) : stage + j * dev_slot_bytes_;
       src_->read_brick(L, bk, b_, int(gpu::GHOST), out);
       ranges[j] = brick_minmax(info_.dtype, out, slot_voxels_);
       cell_ranges(info_.dtype, out, S_, cb_, q_min_, q_scale_, cellq.data() + j * ncells_ * 2);
@@ -650,6 +687,7 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
         auto* v = static_cast<uint16_t*>(out);
         for (size_t q = 0; q < slot_voxels_; ++q) v[q] ^= 0x8000u;
       }
+      if (buffer_pool_) expand_corners(vf_.bytes, out, S_, stage + j * dev_slot_bytes_);
     });
     read_wall += ms_since(t_read);
 
@@ -680,9 +718,9 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
       slot_range_[slot] = ranges[j];
       std::copy_n(cellq.data() + j * ncells_ * 2, ncells_ * 2, cell_q_.data() + size_t(slot) * ncells_ * 2);
       write_cell_bits(slot);
-      buffer_regions.push_back({j * slot_bytes_, uint64_t(slot) * slot_bytes_, slot_bytes_});
+      buffer_regions.push_back({j * dev_slot_bytes_, uint64_t(slot) * dev_slot_bytes_, dev_slot_bytes_});
       VkBufferImageCopy r{};
-      r.bufferOffset = j * slot_bytes_;
+      r.bufferOffset = j * dev_slot_bytes_;
       r.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
       r.imageOffset = {int32_t(slot % px_) * S_, int32_t((slot / px_) % py_) * S_, int32_t(slot / (px_ * py_)) * S_};
       r.imageExtent = {uint32_t(S_), uint32_t(S_), uint32_t(S_)};
@@ -994,6 +1032,7 @@ bool VulkanRenderer::pass(PassStats* stats) {
     if (use[s] >= mark) ++ps.working_set_bricks;
     pool_.touch(s, use[s]);
   }
+  // Brick data bytes (what the paper counts), not the buffer pool's 8-corner records.
   ps.working_set_bytes = ps.working_set_bricks * slot_bytes_;
   ps.readback_ms = ms_since(t_rb);
 
