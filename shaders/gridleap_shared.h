@@ -30,7 +30,8 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 #define BIND_COUNTERS 9   // buffer Counters
 #define BIND_POOL_BUFFER 10  // buffer uint pool_words[]: the brick pool as a buffer (other mode)
 #define BIND_CELLS 11     // buffer uint cells[]: per pool slot, one bit per CELL^3 cell, 0 = empty under the TF
-#define BINDING_COUNT 12
+#define BIND_RAY_LIST 12  // buffer uint ray_list[2 * W * H]: two halves, the rays a pass left unfinished (x | y << 16)
+#define BINDING_COUNT 13
 
 // ---- page table words (paper section 3.3) ----------------------------------------------------
 // The top two bits say what the brick is; a resident brick keeps its pool slot in the rest.
@@ -91,6 +92,8 @@ struct FrameUniforms {
   ivec4 pool_slots;// slots per atlas axis, w slot edge (b + 2g)
   uvec4 image;     // x W, y H, z flags (FRAME_*, also the pipeline's FRAME_FLAGS), w pass mark (for slot_use)
   uvec4 misc;      // x level count, y brick edge b, z hash size, w cells per brick axis (b / CELL)
+  uvec4 list;      // x rays the last pass left unfinished (a resuming pass runs just those), y offset of
+                   // their list in ray_list, z offset of the list this pass writes, w unused
   LevelInfo levels[MAX_LEVELS];
 };
 
@@ -107,14 +110,14 @@ struct RayState {
 struct Counters {
   uint samples;      // samples taken this pass (summed per subgroup)
   uint dropped;      // requests that found no free hash slot within MAX_PROBES
-  uint unfinished;   // rays that lacked data somewhere (0: converged)
+  uint unfinished;   // rays that lacked data somewhere (0: converged); also the length of the list written
   uint finished;     // rays whose colour is final after this pass
 };
 
 #ifdef __cplusplus
 static_assert(sizeof(LevelInfo) == 32);
-static_assert(sizeof(FrameUniforms) == 11 * 16 + MAX_LEVELS * 32);
-static_assert(offsetof(FrameUniforms, levels) == 11 * 16);
+static_assert(sizeof(FrameUniforms) == 12 * 16 + MAX_LEVELS * 32);
+static_assert(offsetof(FrameUniforms, levels) == 12 * 16);
 static_assert(offsetof(FrameUniforms, image) == 9 * 16);
 static_assert(sizeof(RayState) == 48);
 static_assert(offsetof(RayState, k) == 16 && offsetof(RayState, samples) == 32);

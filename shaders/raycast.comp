@@ -4,6 +4,7 @@
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
+#extension GL_KHR_shader_subgroup_ballot : require
 #include "gridleap_shared.h"
 
 layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
@@ -19,6 +20,7 @@ layout(binding = BIND_POOL) uniform sampler3D pool;
 layout(std430, binding = BIND_SLOT_USE) coherent buffer SlotUse { uint slot_use[]; };
 layout(std430, binding = BIND_COUNTERS) coherent buffer CountersBlock { Counters counters; };
 layout(std430, binding = BIND_CELLS) readonly buffer Cells { uint cell_bits[]; };
+layout(std430, binding = BIND_RAY_LIST) buffer RayList { uint ray_list[]; };
 
 // The pool as a 3D image atlas: hardware trilinear filtering (texel centres at +0.5).
 float sample_brick(uint slot, vec3 slot_base, vec3 p) {

@@ -71,15 +71,25 @@ layout(constant_id = 3) const uint FRAME_FLAGS = 0u;
 #define texel_at(slot_base, local) sample_brick(slot, slot_base, (local) + float(GHOST))
 
 void main() {
-  uvec2 pix = gl_GlobalInvocationID.xy;
+  const uint fflags = FRAME_FLAGS;
   uint W = fr.image.x, H = fr.image.y;
+  // A frame's first pass runs every pixel; a resuming pass only the rays the last pass left
+  // unfinished, from its list (one invocation each, dispatched 1D): finished rays keep their
+  // colour in out_color, and a pass that resumes a few rays costs a few rays.
+  uvec2 pix = gl_GlobalInvocationID.xy;
+  bool live = pix.x < W && pix.y < H;
+  if ((fflags & FRAME_FRESH) == 0u) {
+    uint i = gl_WorkGroupID.x * (gl_WorkGroupSize.x * gl_WorkGroupSize.y) + gl_LocalInvocationIndex;
+    live = i < fr.list.x;
+    uint packed = live ? ray_list[fr.list.y + i] : 0u;
+    pix = uvec2(packed & 0xFFFFu, packed >> 16u);
+  }
   uint taken = 0u;
   uint done = 0u;
   uint drops = 0u;
   uint unfinished = 0u;
-  if (pix.x < W && pix.y < H) {
+  if (live) {
     uint idx = pix.y * W + pix.x;
-    const uint fflags = FRAME_FLAGS;
     RayState st;
     if ((fflags & FRAME_FRESH) != 0u) {
       st.color = vec4(0.0); st.k = 0u; st.flags = 0u; st.depth = 0.0; st.lod_sum = 0.0; st.samples = 0u;
@@ -346,10 +356,14 @@ void main() {
   uint sum_done = subgroupAdd(done);
   uint sum_drops = subgroupAdd(drops);
   uint sum_unfinished = subgroupAdd(unfinished);
+  uint list_at = subgroupExclusiveAdd(unfinished);
+  uint list_base = 0u;
   if (subgroupElect()) {
     if (sum_taken > 0u) atomicAdd(counters.samples, sum_taken);
     if (sum_done > 0u) atomicAdd(counters.finished, sum_done);
     if (sum_drops > 0u) atomicAdd(counters.dropped, sum_drops);
-    if (sum_unfinished > 0u) atomicAdd(counters.unfinished, sum_unfinished);
+    if (sum_unfinished > 0u) list_base = atomicAdd(counters.unfinished, sum_unfinished);
   }
+  list_base = subgroupBroadcastFirst(list_base);
+  if (unfinished != 0u) ray_list[fr.list.z + list_base + list_at] = pix.x | (pix.y << 16u);
 }

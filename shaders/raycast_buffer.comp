@@ -4,6 +4,7 @@
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
+#extension GL_KHR_shader_subgroup_ballot : require
 #include "gridleap_shared.h"
 
 layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
@@ -26,6 +27,7 @@ layout(constant_id = 2) const uint VOXEL_BYTES = 1u;
 layout(std430, binding = BIND_SLOT_USE) coherent buffer SlotUse { uint slot_use[]; };
 layout(std430, binding = BIND_COUNTERS) coherent buffer CountersBlock { Counters counters; };
 layout(std430, binding = BIND_CELLS) readonly buffer Cells { uint cell_bits[]; };
+layout(std430, binding = BIND_RAY_LIST) buffer RayList { uint ray_list[]; };
 
 vec4 bytes4(uint w) { return vec4(uvec4(w, w >> 8u, w >> 16u, w >> 24u) & 0xFFu) * (1.0 / 255.0); }
 vec4 halves4(uvec2 w) { return vec4(uvec4(w.x, w.x >> 16u, w.y, w.y >> 16u) & 0xFFFFu) * (1.0 / 65535.0); }

@@ -253,7 +253,7 @@ class VulkanRenderer final : public FrameRenderer {
   vk::Image3D atlas_;
   vk::Buffer pool_buf_;
   vk::USampler sampler_;
-  vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, staging_;
+  vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, staging_, ray_list_;
   size_t staging_slots_ = 0;
   vk::UShaderModule shader_;
   vk::UDescriptorSetLayout dsl_;
@@ -282,6 +282,8 @@ class VulkanRenderer final : public FrameRenderer {
   std::string tf_key_;
   bool frame_started_ = false;
   bool reset_rays_ = true;
+  uint32_t listed_ = 0;     // rays the last pass left unfinished: the next resuming pass runs these
+  uint32_t list_half_ = 0;  // which half of ray_list_ holds them
   std::vector<uint32_t> pending_;  // bricks the last pass asked for, paged in by the next one
   uint64_t pending_mark_ = 0;      // that pass's use mark
   uint32_t pass_counter_ = 0;
@@ -588,6 +590,7 @@ void VulkanRenderer::resize_outputs(int w, int h) {
   rays_ = vk::Buffer(ctx_, ray_bytes, storage, false);
   color_ = vk::Buffer(ctx_, n * 16, storage, true);
   layers_ = vk::Buffer(ctx_, n * 16, storage, true);
+  ray_list_ = vk::Buffer(ctx_, 2 * n * 4, storage, false);
   out_w_ = w;
   out_h_ = h;
   update_descriptors();
@@ -606,6 +609,7 @@ void VulkanRenderer::update_descriptors() {
   set_buf(BIND_SLOT_USE, slot_use_);
   set_buf(BIND_COUNTERS, counters_);
   set_buf(BIND_CELLS, cells_);
+  set_buf(BIND_RAY_LIST, ray_list_);
   if (buffer_pool_) set_buf(BIND_POOL_BUFFER, pool_buf_);
   VkDescriptorImageInfo ii{sampler_.get(), atlas_.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
   std::vector<VkWriteDescriptorSet> writes;
@@ -941,6 +945,8 @@ void VulkanRenderer::write_uniforms(int rw, int rh) {
   // stays the frame's, so that its requests are the bricks the full-size passes need.
   u.image = {uint32_t(rw), uint32_t(rh), frame_flags(), 2 * pass_counter_};
   u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, uint32_t(cb_)};
+  uint32_t half = uint32_t(out_w_) * uint32_t(out_h_);
+  u.list = {listed_, list_half_ * half, (list_half_ ^ 1u) * half, 0};
   for (int L = 0; L < layout_.levels(); ++L) {
     const LevelLayout& l = layout_.level(L);
     u.levels[L].dims = {int32_t(l.dims[0]), int32_t(l.dims[1]), int32_t(l.dims[2]), 0};
@@ -980,7 +986,10 @@ bool VulkanRenderer::pass(PassStats* stats) {
     rh = (p_.height + p_.preview - 1) / p_.preview;
   }
   write_uniforms(rw, rh);
-  VkPipeline pipe = pipeline_for(frame_flags());
+  uint32_t flags = frame_flags();
+  bool fresh = (flags & gpu::FRAME_FRESH) != 0;
+  VkPipeline pipe = pipeline_for(flags);
+  uint32_t wg = wg_x_ * wg_y_;
 
   auto t_ray = Clock::now();
   ctx_.run_once([&](VkCommandBuffer cb) {
@@ -991,7 +1000,10 @@ bool VulkanRenderer::pass(PassStats* stats) {
                        VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT);
     vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
     vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_.get(), 0, 1, &dset_, 0, nullptr);
-    vkCmdDispatch(cb, (uint32_t(rw) + wg_x_ - 1) / wg_x_, (uint32_t(rh) + wg_y_ - 1) / wg_y_, 1);
+    if (fresh)
+      vkCmdDispatch(cb, (uint32_t(rw) + wg_x_ - 1) / wg_x_, (uint32_t(rh) + wg_y_ - 1) / wg_y_, 1);
+    else if (listed_ > 0)
+      vkCmdDispatch(cb, (listed_ + wg - 1) / wg, 1, 1);
     vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
                        VK_ACCESS_HOST_READ_BIT);
   });
@@ -1006,7 +1018,10 @@ bool VulkanRenderer::pass(PassStats* stats) {
   const auto* cnt = counters_.as<gpu::Counters>();
   ps.samples = cnt->samples;
   ps.requests_dropped = cnt->dropped;
-  ps.rays_finished = cnt->finished;
+  // Rays finished before this pass are not run again, but their colour is final too.
+  ps.rays_finished = cnt->finished + (fresh ? 0 : uint64_t(rw) * uint64_t(rh) - listed_);
+  listed_ = cnt->unfinished;
+  list_half_ ^= 1u;
   bool converged = cnt->unfinished == 0 && !preview;
   // Bricks where rays first lacked data go first (coarse levels first among them), then the rest.
   const uint32_t* h = hash_.as<uint32_t>();
