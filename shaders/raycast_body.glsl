@@ -254,6 +254,7 @@ void main() {
         uint cb = fr.misc.w;
         uint cell_base = slot * ((cb * cb * cb + 31u) / 32u);
         bvec3 dpos = greaterThan(du, vec3(0.0));
+        uint cached_cw = 0xFFFFFFFFu, cached_bits = 0u;
         // The first sample belongs to this brick by construction; later ones while inside.
         do {
           float t = t0 + (float(k) + 0.5) * Delta;
@@ -266,7 +267,14 @@ void main() {
           // faces (tend), which bound the leap.
           uvec3 ci = min(uvec3(max(local, vec3(0.0)) * (1.0 / float(CELL))), uvec3(cb - 1u));
           uint cidx = ci.x + cb * (ci.y + cb * ci.z);
-          if ((cell_bits[cell_base + (cidx >> 5u)] & (1u << (cidx & 31u))) == 0u) {
+          // The word of 32 cells last read stays in a register: a storage-buffer load is a loop
+          // over the lanes on CPU drivers, which skips the lanes that do not need it.
+          uint cw = cell_base + (cidx >> 5u);
+          if (cw != cached_cw) {
+            cached_bits = cell_bits[cw];
+            cached_cw = cw;
+          }
+          if ((cached_bits & (1u << (cidx & 31u))) == 0u) {
             vec3 lo = (bo + vec3(ci) * float(CELL) + 0.5) / n;
             vec3 hi = (bo + vec3(ci + 1u) * float(CELL) + 0.5) / n;
             vec3 tc = (mix(lo, hi, dpos) - ou) / du;
