@@ -77,6 +77,12 @@ void main() {
   // unfinished, from its list (one invocation each, dispatched 1D): finished rays keep their
   // colour in out_color, and a pass that resumes a few rays costs a few rays.
   uvec2 pix = gl_GlobalInvocationID.xy;
+  if (gl_WorkGroupSize.x == 8u && gl_WorkGroupSize.y == 8u) {
+    // Each run of 8 invocations (a SIMD row on CPU drivers, a quarter warp on GPUs) takes a 4x2
+    // block of pixels instead of a row of 8: closer rays, fewer iterations where lanes wait.
+    uint li = gl_LocalInvocationIndex, sg = li >> 3u, ln = li & 7u;
+    pix = gl_WorkGroupID.xy * 8u + uvec2((sg & 1u) * 4u + (ln & 3u), (sg >> 1u) * 2u + (ln >> 2u));
+  }
   bool live = pix.x < W && pix.y < H;
   if ((fflags & FRAME_FRESH) == 0u) {
     uint i = gl_WorkGroupID.x * (gl_WorkGroupSize.x * gl_WorkGroupSize.y) + gl_LocalInvocationIndex;
