@@ -29,7 +29,7 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 #define BIND_SLOT_USE 8   // buffer uint slot_use[]: last pass mark per pool slot
 #define BIND_COUNTERS 9   // buffer Counters
 #define BIND_POOL_BUFFER 10  // buffer uint pool_words[]: the brick pool as a buffer (other mode)
-#define BIND_CELLS 11     // buffer uint cells[]: per pool slot, one bit per CELL^3 cell, 0 = empty under the TF
+#define BIND_CELLS 11     // buffer uint cells[]: per pool slot, CELL_BITS per CELL^3 cell: its empty radius (below)
 #define BIND_RAY_LIST 12  // buffer uint ray_list[2 * W * H]: two halves, the rays a pass left unfinished (x | y << 16)
 #define BINDING_COUNT 13
 
@@ -74,6 +74,12 @@ GLP_CONST(uint, GHOST, 2u);         // ghost voxels per side of a render brick (
 // Edge of the cells inside a render brick that rays leap over when the TF makes them empty
 // (finer than the paper's per-brick leaping; the brick edge must be a multiple of it).
 GLP_CONST(uint, CELL, 4u);
+// Each cell holds its empty radius r: 0 when the TF makes it visible, else the Chebyshev distance
+// (in cells, at most CELL_RADIUS_MAX) to the nearest visible cell of its brick, so that the cube
+// of cells within r - 1 of it is empty and a ray leaps the whole cube at once. Cells past the
+// brick's faces count as empty: the leap stops at the brick's exit anyway.
+GLP_CONST(uint, CELL_BITS, 4u);
+GLP_CONST(uint, CELL_RADIUS_MAX, 15u);
 
 struct LevelInfo {
   ivec4 dims;   // voxels per axis, w unused

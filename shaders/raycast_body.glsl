@@ -258,7 +258,7 @@ void main() {
         uint m = 1u << uint(Ls);
         float fb = float(b);
         uint cb = fr.misc.w;
-        uint cell_base = slot * ((cb * cb * cb + 31u) / 32u);
+        uint cell_base = slot * ((cb * cb * cb * CELL_BITS + 31u) / 32u);
         bvec3 dpos = greaterThan(du, vec3(0.0));
         uint cached_cw = 0xFFFFFFFFu, cached_bits = 0u;
         // The first sample belongs to this brick by construction; later ones while inside.
@@ -273,19 +273,24 @@ void main() {
           // faces (tend), which bound the leap.
           uvec3 ci = min(uvec3(max(local, vec3(0.0)) * (1.0 / float(CELL))), uvec3(cb - 1u));
           uint cidx = ci.x + cb * (ci.y + cb * ci.z);
-          // The word of 32 cells last read stays in a register: a storage-buffer load is a loop
+          // The word of 8 cells last read stays in a register: a storage-buffer load is a loop
           // over the lanes on CPU drivers, which skips the lanes that do not need it.
-          uint cw = cell_base + (cidx >> 5u);
+          uint cw = cell_base + (cidx >> 3u);
           if (cw != cached_cw) {
             cached_bits = cell_bits[cw];
             cached_cw = cw;
           }
-          if ((cached_bits & (1u << (cidx & 31u))) == 0u) {
-            vec3 lo = (bo + vec3(ci) * float(CELL) + 0.5) / n;
-            vec3 hi = (bo + vec3(ci + 1u) * float(CELL) + 0.5) / n;
+          uint r = (cached_bits >> ((cidx & 7u) * CELL_BITS)) & CELL_RADIUS_MAX;
+          if (r != 0u) {
+            // The cube of cells within r - 1 of this one is empty: the next sample is the first
+            // one past its far face. Faces at the brick's edge are open (tend bounds the leap).
+            ivec3 cl = max(ivec3(ci) - int(r - 1u), ivec3(0));
+            ivec3 ch = min(ivec3(ci) + int(r), ivec3(int(cb)));
+            vec3 lo = (bo + vec3(cl) * float(CELL) + 0.5) / n;
+            vec3 hi = (bo + vec3(ch) * float(CELL) + 0.5) / n;
             vec3 tc = (mix(lo, hi, dpos) - ou) / du;
-            bvec3 open_face = bvec3(dpos.x ? ci.x == cb - 1u : ci.x == 0u, dpos.y ? ci.y == cb - 1u : ci.y == 0u,
-                                    dpos.z ? ci.z == cb - 1u : ci.z == 0u);
+            bvec3 open_face = bvec3(dpos.x ? ch.x == int(cb) : cl.x == 0, dpos.y ? ch.y == int(cb) : cl.y == 0,
+                                    dpos.z ? ch.z == int(cb) : cl.z == 0);
             tc = mix(tc, vec3(3.0e38), bvec3(uvec3(open_face) | uvec3(lessThan(abs(du), vec3(1e-30)))));
             float tcell = min(min(tc.x, min(tc.y, tc.z)), min(tend, t1));
             k = max(k + 1u, uint(max(ceil((tcell - t0) / Delta - 0.5), 0.0)));

@@ -393,7 +393,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   GL_CHECK(b_ % int(gpu::CELL) == 0);
   cb_ = b_ / int(gpu::CELL);
   ncells_ = size_t(cb_) * cb_ * cb_;
-  cwords_ = (ncells_ + 31) / 32;
+  cwords_ = (ncells_ * gpu::CELL_BITS + 31) / 32;
   q_min_ = info_.value_range[0];
   double q_span = info_.value_range[1] - info_.value_range[0];
   q_scale_ = q_span > 0 ? 65535.0 / q_span : 0.0;
@@ -421,7 +421,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   std::memset(slot_use_.mapped(), 0, slots * 4);
   counters_ = vk::Buffer(ctx_, sizeof(gpu::Counters), storage, true);
   cells_ = vk::Buffer(ctx_, slots * cwords_ * 4, storage, true);
-  std::memset(cells_.mapped(), 0xFF, slots * cwords_ * 4);  // every cell visible until classified
+  std::memset(cells_.mapped(), 0, slots * cwords_ * 4);  // every cell visible (radius 0) until classified
   size_t staging_bytes = std::min<size_t>(size_t(64) << 20, std::max<size_t>(dev_slot_bytes_, (cfg.pool_mb << 20)));
   staging_slots_ = std::max<size_t>(1, staging_bytes / dev_slot_bytes_);
   staging_ = vk::Buffer(ctx_, staging_slots_ * dev_slot_bytes_, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, true);
@@ -779,15 +779,35 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
 
 void VulkanRenderer::write_cell_bits(uint32_t slot) {
   uint32_t* w = cells_.as<uint32_t>() + size_t(slot) * cwords_;
-  if (!have_tf_) {
-    std::fill(w, w + cwords_, ~0u);
-    return;
-  }
   std::fill(w, w + cwords_, 0u);
+  if (!have_tf_) return;  // radius 0: every cell visible
   const uint16_t* q = cell_q_.data() + size_t(slot) * ncells_ * 2;
   double step = q_scale_ > 0 ? 1.0 / q_scale_ : 0.0;
+  // Chebyshev distance to the nearest visible cell, one axis at a time (the L-infinity distance
+  // transform is separable: d = min over cells of max(|dx|, |dy|, |dz|)).
+  const int n = cb_;
+  const uint8_t far = uint8_t(gpu::CELL_RADIUS_MAX);
+  std::vector<uint8_t> d(ncells_), e(ncells_);
   for (size_t c = 0; c < ncells_; ++c)
-    if (cls_.visible(q_min_ + q[2 * c] * step, q_min_ + q[2 * c + 1] * step)) w[c >> 5] |= 1u << (c & 31);
+    d[c] = cls_.visible(q_min_ + q[2 * c] * step, q_min_ + q[2 * c + 1] * step) ? 0 : far;
+  auto pass = [&](int stride_a) {
+    // Along one axis: e(i) = min over j of max(|i - j|, d(j)).
+    for (size_t c = 0; c < ncells_; ++c) {
+      int i = int(c / size_t(stride_a)) % n;
+      size_t base = c - size_t(i) * size_t(stride_a);
+      uint8_t best = far;
+      for (int j = 0; j < n; ++j) {
+        uint8_t v = std::max<uint8_t>(uint8_t(std::abs(i - j)), d[base + size_t(j) * size_t(stride_a)]);
+        best = std::min(best, v);
+      }
+      e[c] = best;
+    }
+    d.swap(e);
+  };
+  pass(1);
+  pass(n);
+  pass(n * n);
+  for (size_t c = 0; c < ncells_; ++c) w[c / 8] |= uint32_t(d[c]) << (4 * (c % 8));
 }
 
 void VulkanRenderer::stop_classifier() {
