@@ -170,12 +170,13 @@ void main() {
           ivec3 bk = brick_at(L, u);
           uint pi = page_index(L, bk);
           float texit = brick_exit(L, bk, ou, du);
-          if (!missed) {
-            if (!report_missing(pi + 1u, fr.misc.z)) drops += 1u;
-          } else if (pi + 1u != last_key) {
-            if (table_full) drops += 1u;
-            else if (!report_missing(pi + 1u, 0u)) { drops += 1u; table_full = true; }
-          }
+          // Requests: the wanted brick (to the first-miss half on the ray's first miss, else to
+          // the shared half unless it was the last one asked), then under greedy each missing
+          // coarser brick on the way to the finest resident one. One call site: on lavapipe
+          // the whole block runs for every subgroup, so its size is what it costs.
+          bool rwant = !missed || pi + 1u != last_key;
+          bool rfirst = !missed;
+          uint rkey = pi + 1u;
           last_key = pi + 1u;
           if (!missed) {
             missed = true;
@@ -186,17 +187,28 @@ void main() {
           int Ls;
           ivec3 bks = bk;
           uint ws = 0u;
-          for (Ls = L + 1; Ls < nl; ++Ls) {
+          for (Ls = L + 1;; ++Ls) {
+            if (rwant) {
+              if (!rfirst && table_full) drops += 1u;
+              else if (!report_missing(rkey, rfirst ? fr.misc.z : 0u)) {
+                drops += 1u;
+                if (!rfirst) table_full = true;
+              }
+            }
+            rwant = false;
+            if (Ls >= nl) break;
             bks = brick_at(Ls, u);
             uint pis = page_index(Ls, bks);
             ws = page[pis];
             if ((ws & PT_FLAG_MASK) != PT_MISSING) break;
             if ((fflags & FRAME_GREEDY) != 0u) {
               int up = Ls - L - 1;
-              if (up < 4 && last_up[up] == pis + 1u) continue;
-              if (up < 4) last_up[up] = pis + 1u;
-              if (table_full) drops += 1u;
-              else if (!report_missing(pis + 1u, 0u)) { drops += 1u; table_full = true; }
+              if (up >= 4 || last_up[up] != pis + 1u) {
+                if (up < 4) last_up[up] = pis + 1u;
+                rwant = true;
+                rfirst = false;
+                rkey = pis + 1u;
+              }
             }
           }
           uint wsf = ws & PT_FLAG_MASK;
