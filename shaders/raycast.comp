@@ -12,7 +12,7 @@ layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
 layout(std140, binding = BIND_FRAME) uniform FrameBlock { FrameUniforms fr; };
 layout(std430, binding = BIND_PAGES) readonly buffer Pages { uint page[]; };
 layout(std430, binding = BIND_HASH) coherent buffer Hash { uint hash_table[]; };
-layout(std430, binding = BIND_RAYS) buffer Rays { RayState rays[]; };
+layout(std430, binding = BIND_RAYS) buffer Rays { uvec4 rays4[]; };  // RayState[], 3 words of 16 bytes each
 layout(std430, binding = BIND_COLOR) writeonly buffer ColorOut { vec4 out_color[]; };
 layout(std430, binding = BIND_LAYERS) writeonly buffer LayersOut { vec4 out_layers[]; };
 layout(std140, binding = BIND_TF) uniform TfBlock { vec4 tf[TF_ENTRIES]; };

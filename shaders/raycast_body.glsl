@@ -1,5 +1,5 @@
 // Body of the raycast, shared by the atlas-sampling shader variants.
-// Expects: fr, page[], hash_table[], rays[], out_color[], out_layers[], tf[], slot_use[], cell_bits[],
+// Expects: fr, page[], hash_table[], rays4[], out_color[], out_layers[], tf[], slot_use[], cell_bits[],
 // counters, and float sample_brick(uint slot, vec3 slot_base, vec3 p): the trilinear value at
 // p = local brick coordinate + GHOST (voxel centres at integers) of the brick in `slot`, whose
 // first texel sits at slot_base in the atlas.
@@ -68,6 +68,22 @@ vec4 tf_lookup(float s) {
 // compiler removes what the frame does not use.
 layout(constant_id = 3) const uint FRAME_FLAGS = 0u;
 
+// The ray state through a uvec4 view of its buffer (RayState is 3 x 16 bytes).
+RayState load_ray(uint idx) {
+  uvec4 a = rays4[3u * idx], b = rays4[3u * idx + 1u], c = rays4[3u * idx + 2u];
+  RayState r;
+  r.color = uintBitsToFloat(a);
+  r.k = b.x; r.flags = b.y; r.depth = uintBitsToFloat(b.z); r.lod_sum = uintBitsToFloat(b.w);
+  r.samples = c.x; r.pad0 = c.y; r.pad1 = c.z; r.pad2 = c.w;
+  return r;
+}
+
+void store_ray(uint idx, RayState r) {
+  rays4[3u * idx] = floatBitsToUint(r.color);
+  rays4[3u * idx + 1u] = uvec4(r.k, r.flags, floatBitsToUint(r.depth), floatBitsToUint(r.lod_sum));
+  rays4[3u * idx + 2u] = uvec4(r.samples, r.pad0, r.pad1, r.pad2);
+}
+
 #define texel_at(slot_base, local) sample_brick(slot, slot_base, (local) + float(GHOST))
 
 void main() {
@@ -101,7 +117,7 @@ void main() {
       st.color = vec4(0.0); st.k = 0u; st.flags = 0u; st.depth = 0.0; st.lod_sum = 0.0; st.samples = 0u;
       st.pad0 = 0u; st.pad1 = 0u; st.pad2 = 0u;
     } else {
-      st = rays[idx];
+      st = load_ray(idx);
     }
     uint flags = st.flags;
     vec4 acc = st.color;
@@ -371,16 +387,15 @@ void main() {
     out_color[idx] = outc;
     out_layers[idx] = vec4((flags & RAY_HAS_DEPTH) != 0u ? depth : uintBitsToFloat(0x7F800000u),
                            mean_lod, float(cls), 0.0);
-    if (missed) {
-      rays[idx] = resume;
-    } else {
-      RayState fin;
-      fin.color = acc; fin.k = 0u; fin.flags = flags | RAY_FINISHED; fin.depth = depth;
-      fin.lod_sum = lod_sum; fin.samples = nsamp; fin.pad0 = 0u; fin.pad1 = 0u; fin.pad2 = 0u;
-      if ((st.flags & RAY_FINISHED) == 0u) rays[idx] = fin;
-      done = 1u;
-    }
-    if (missed) unfinished = 1u;
+    // Every ray that ran was unfinished (a resuming pass runs only those): its state is
+    // written once, as three 16-byte stores (one lane loop each on CPU drivers, against one per
+    // member for a struct store).
+    RayState fin;
+    fin.color = acc; fin.k = 0u; fin.flags = flags | RAY_FINISHED; fin.depth = depth;
+    fin.lod_sum = lod_sum; fin.samples = nsamp; fin.pad0 = 0u; fin.pad1 = 0u; fin.pad2 = 0u;
+    store_ray(idx, missed ? resume : fin);
+    done = missed ? 0u : 1u;
+    unfinished = missed ? 1u : 0u;
   }
   // One atomic per subgroup and counter: all lanes hitting one address would serialise.
   uint sum_taken = subgroupAdd(taken);
