@@ -8,6 +8,10 @@
 #include "gridleap_shared.h"
 
 layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
+// The source's level count and the render brick edge, fixed per renderer (VulkanRenderer::
+// pipeline_for): constant trip counts and strides let the compiler unroll and fold.
+layout(constant_id = 4) const uint LEVELS = 1u;
+layout(constant_id = 5) const uint BRICK = 32u;
 
 layout(std140, binding = BIND_FRAME) uniform FrameBlock { FrameUniforms fr; };
 layout(std430, binding = BIND_PAGES) readonly buffer Pages { uint page[]; };

@@ -37,7 +37,7 @@ bool report_missing(uint key, uint base) {
 
 ivec3 brick_at(int L, vec3 u) {
   vec3 n = vec3(fr.levels[L].dims.xyz);
-  ivec3 bk = ivec3(floor(u * n / float(fr.misc.y)));
+  ivec3 bk = ivec3(floor(u * n / float(BRICK)));
   return clamp(bk, ivec3(0), fr.levels[L].grid.xyz - 1);
 }
 
@@ -49,7 +49,7 @@ uint page_index(int L, ivec3 bk) {
 // Where the ray (origin ou, direction du, both in texture space) leaves brick bk of level L.
 float brick_exit(int L, ivec3 bk, vec3 ou, vec3 du) {
   vec3 n = vec3(fr.levels[L].dims.xyz);
-  float b = float(fr.misc.y);
+  float b = float(BRICK);
   vec3 lo = vec3(bk) * b / n;
   vec3 hi = min(vec3(bk + 1) * b, n) / n;
   vec3 far_plane = mix(lo, hi, greaterThan(du, vec3(0.0)));
@@ -124,7 +124,7 @@ void main() {
     float depth = st.depth;
     float lod_sum = st.lod_sum;
     uint nsamp = st.samples;
-    int nl = int(fr.misc.x);
+    const int nl = int(LEVELS);
     bool missed = false;
     RayState resume = st;
 
@@ -151,7 +151,7 @@ void main() {
       float t1 = min(tx.x, min(tx.y, tx.z));
       float Delta = fr.params.x * fr.half_size.w;
       float ert = fr.params.y;
-      uint b = fr.misc.y;
+      const uint b = BRICK;
       uint mark = fr.image.w;
       uint k = st.k;
       uint last_key = 0u;
@@ -285,7 +285,7 @@ void main() {
         vec3 bo = vec3(bks) * float(b);
         uint m = 1u << uint(Ls);
         float fb = float(b);
-        uint cb = fr.misc.w;
+        const uint cb = BRICK / CELL;
         uint cell_base = slot * ((cb * cb * cb * CELL_BITS + 31u) / 32u);
         bvec3 dpos = greaterThan(du, vec3(0.0));
         uint cached_cw = 0xFFFFFFFFu, cached_bits = 0u;

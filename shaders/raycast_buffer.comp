@@ -8,6 +8,10 @@
 #include "gridleap_shared.h"
 
 layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
+// The source's level count and the render brick edge, fixed per renderer (VulkanRenderer::
+// pipeline_for): constant trip counts and strides let the compiler unroll and fold.
+layout(constant_id = 4) const uint LEVELS = 1u;
+layout(constant_id = 5) const uint BRICK = 32u;
 
 layout(std140, binding = BIND_FRAME) uniform FrameBlock { FrameUniforms fr; };
 layout(std430, binding = BIND_PAGES) readonly buffer Pages { uint page[]; };
@@ -35,7 +39,7 @@ vec4 halves4(uvec2 w) { return vec4(uvec4(w.x, w.x >> 16u, w.y, w.y >> 16u) & 0x
 // Trilinear by hand from one record. On CPU drivers (lavapipe) this is several times faster
 // than their software texture filtering.
 float sample_brick(uint slot, vec3 slot_base, vec3 p) {
-  uint S = uint(fr.pool_slots.w);
+  const uint S = BRICK + 2u * GHOST;
   vec3 i0f = clamp(floor(p), vec3(0.0), vec3(float(S - 2u)));
   vec3 f = p - i0f;
   uvec3 i0 = uvec3(i0f);

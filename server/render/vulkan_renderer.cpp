@@ -564,9 +564,9 @@ VkPipeline VulkanRenderer::pipeline_for(uint32_t flags) {
   std::lock_guard<std::mutex> lk(pipe_mu_);  // the background compile of the constructor
   auto it = pipelines_.find(flags);
   if (it != pipelines_.end()) return it->second.get();
-  uint32_t spec[4] = {wg_x_, wg_y_, uint32_t(vf_.bytes), flags};
-  VkSpecializationMapEntry entries[4] = {{0, 0, 4}, {1, 4, 4}, {2, 8, 4}, {3, 12, 4}};
-  VkSpecializationInfo si{4u, entries, sizeof(spec), spec};
+  uint32_t spec[6] = {wg_x_, wg_y_, uint32_t(vf_.bytes), flags, uint32_t(layout_.levels()), uint32_t(b_)};
+  VkSpecializationMapEntry entries[6] = {{0, 0, 4}, {1, 4, 4}, {2, 8, 4}, {3, 12, 4}, {4, 16, 4}, {5, 20, 4}};
+  VkSpecializationInfo si{6u, entries, sizeof(spec), spec};
   VkComputePipelineCreateInfo cpi{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
   cpi.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
   cpi.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
