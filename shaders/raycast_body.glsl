@@ -241,20 +241,37 @@ void main() {
           }
         }
       while (t1 > t0) {
-        float tk = t0 + (float(k) + 0.5) * Delta;
-        if (tk >= t1 || acc.a >= ert) break;
-        vec3 u = ou + tk * du;
-        int L = 0;
-        if ((fflags & FRAME_FULL_RES) == 0u) {
-          // Level for at most pixel_error pixels of error: floor(log2(f * depth / s0)).
-          float lf = (fflags & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * tk, 1e-30)));
-          L = clamp(int(lf), 0, nl - 1);
+        // Empty bricks are leapt in a loop of their own: a brick-loop iteration that only leaps
+        // would otherwise run the sample loop's body once, masked (lavapipe runs a loop body for
+        // the whole subgroup).
+        int L;
+        ivec3 bk;
+        uint pi, w, wf;
+        float texit;
+        bool end = false;
+        for (;;) {
+          float tk = t0 + (float(k) + 0.5) * Delta;
+          if (tk >= t1 || acc.a >= ert) {
+            end = true;
+            break;
+          }
+          vec3 u = ou + tk * du;
+          L = 0;
+          if ((fflags & FRAME_FULL_RES) == 0u) {
+            // Level for at most pixel_error pixels of error: floor(log2(f * depth / s0)).
+            float lf = (fflags & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * tk, 1e-30)));
+            L = clamp(int(lf), 0, nl - 1);
+          }
+          bk = brick_at(L, u);
+          pi = page_index(L, bk);
+          w = page[pi];
+          texit = brick_exit(L, bk, ou, du);
+          wf = w & PT_FLAG_MASK;
+          if (forced || (wf != PT_EMPTY && wf != PT_EMPTY_TREE)) break;
+          flags |= RAY_LEAPT;
+          k = max(k + 1u, uint(max(ceil((texit - t0) / Delta - 0.5), 0.0)));
         }
-        ivec3 bk = brick_at(L, u);
-        uint pi = page_index(L, bk);
-        uint w = page[pi];
-        float texit = brick_exit(L, bk, ou, du);
-        uint wf = w & PT_FLAG_MASK;
+        if (end) break;
         int Ls = L;
         ivec3 bks = bk;
         uint ws = w;
@@ -263,10 +280,6 @@ void main() {
           // The coarser brick the missing-brick block chose for this very sample.
           forced = false;
           Ls = fLs; bks = fbks; ws = fws; tend = ftend;
-        } else if (wf == PT_EMPTY || wf == PT_EMPTY_TREE) {
-          flags |= RAY_LEAPT;
-          k = max(k + 1u, uint(max(ceil((texit - t0) / Delta - 0.5), 0.0)));
-          continue;
         } else if (wf == PT_MISSING) {
           pend = true;
           break;
