@@ -316,12 +316,13 @@ void main() {
           uint cidx = ci.x + cb * (ci.y + cb * ci.z);
           // The word of 8 cells last read stays in a register: a storage-buffer load is a loop
           // over the lanes on CPU drivers, which skips the lanes that do not need it.
-          uint cw = cell_base + (cidx >> 3u);
+          const uint per_word = 32u / CELL_BITS;
+          uint cw = cell_base + cidx / per_word;
           if (cw != cached_cw) {
             cached_bits = cell_bits[cw];
             cached_cw = cw;
           }
-          uint r = (cached_bits >> ((cidx & 7u) * CELL_BITS)) & CELL_RADIUS_MAX;
+          uint r = (cached_bits >> ((cidx % per_word) * CELL_BITS)) & CELL_RADIUS_MAX;
           if (r != 0u) {
             // The cube of cells within r - 1 of this one is empty: the next sample is the first
             // one past its far face. Faces at the brick's edge are open (tend bounds the leap).

@@ -807,7 +807,8 @@ void VulkanRenderer::write_cell_bits(uint32_t slot) {
   pass(1);
   pass(n);
   pass(n * n);
-  for (size_t c = 0; c < ncells_; ++c) w[c / 8] |= uint32_t(d[c]) << (4 * (c % 8));
+  constexpr size_t per_word = 32 / gpu::CELL_BITS;
+  for (size_t c = 0; c < ncells_; ++c) w[c / per_word] |= uint32_t(d[c]) << (gpu::CELL_BITS * (c % per_word));
 }
 
 void VulkanRenderer::stop_classifier() {
@@ -846,8 +847,11 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
   for (const auto& [i, rg] : learned_)
     if (flag_of(pt[i]) == gpu::PT_MISSING)
       pt[i] = cls_.empty(rg[0], rg[1]) ? gpu::PT_EMPTY : (gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY);
+  // Each slot's cell radii are a small distance transform: spread over the workers.
+  std::vector<uint32_t> occupied;
   for (uint32_t s = 0; s < pool_.slots(); ++s)
-    if (pool_.brick_of(s) != BrickPool::kNone) write_cell_bits(s);
+    if (pool_.brick_of(s) != BrickPool::kNone) occupied.push_back(s);
+  workers_.parallel_for(occupied.size(), [&](size_t j) { write_cell_bits(occupied[j]); });
 
   // Sources whose ranges are known without reading (a store's index) get a background pass,
   // coarsest level first; procedural ones are classified as their bricks arrive.
