@@ -31,6 +31,7 @@
 #include "raycast_buffer_spv.h"
 #include "raycast_spv.h"
 #include "render/brick_pool.h"
+#include "render/empty_radius.h"
 #include "render/page_table.h"
 #include "render/vk_context.h"
 
@@ -783,30 +784,9 @@ void VulkanRenderer::write_cell_bits(uint32_t slot) {
   if (!have_tf_) return;  // radius 0: every cell visible
   const uint16_t* q = cell_q_.data() + size_t(slot) * ncells_ * 2;
   double step = q_scale_ > 0 ? 1.0 / q_scale_ : 0.0;
-  // Chebyshev distance to the nearest visible cell, one axis at a time (the L-infinity distance
-  // transform is separable: d = min over cells of max(|dx|, |dy|, |dz|)).
-  const int n = cb_;
-  const uint8_t far = uint8_t(gpu::CELL_RADIUS_MAX);
-  std::vector<uint8_t> d(ncells_), e(ncells_);
-  for (size_t c = 0; c < ncells_; ++c)
-    d[c] = cls_.visible(q_min_ + q[2 * c] * step, q_min_ + q[2 * c + 1] * step) ? 0 : far;
-  auto pass = [&](int stride_a) {
-    // Along one axis: e(i) = min over j of max(|i - j|, d(j)).
-    for (size_t c = 0; c < ncells_; ++c) {
-      int i = int(c / size_t(stride_a)) % n;
-      size_t base = c - size_t(i) * size_t(stride_a);
-      uint8_t best = far;
-      for (int j = 0; j < n; ++j) {
-        uint8_t v = std::max<uint8_t>(uint8_t(std::abs(i - j)), d[base + size_t(j) * size_t(stride_a)]);
-        best = std::min(best, v);
-      }
-      e[c] = best;
-    }
-    d.swap(e);
-  };
-  pass(1);
-  pass(n);
-  pass(n * n);
+  std::vector<uint8_t> vis(ncells_);
+  for (size_t c = 0; c < ncells_; ++c) vis[c] = cls_.visible(q_min_ + q[2 * c] * step, q_min_ + q[2 * c + 1] * step);
+  std::vector<uint8_t> d = empty_radius(vis, cb_, uint8_t(gpu::CELL_RADIUS_MAX));
   constexpr size_t per_word = 32 / gpu::CELL_BITS;
   for (size_t c = 0; c < ncells_; ++c) w[c / per_word] |= uint32_t(d[c]) << (gpu::CELL_BITS * (c % per_word));
 }
