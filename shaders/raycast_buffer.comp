@@ -20,10 +20,10 @@ layout(std430, binding = BIND_RAYS) buffer Rays { uvec4 rays4[]; };  // RayState
 layout(std430, binding = BIND_COLOR) writeonly buffer ColorOut { vec4 out_color[]; };
 layout(std430, binding = BIND_LAYERS) writeonly buffer LayersOut { vec4 out_layers[]; };
 layout(std140, binding = BIND_TF) uniform TfBlock { vec4 tf[TF_ENTRIES]; };
-// The pool as slots of S^3 records, x fastest: record v holds the 8 corners of a trilinear
-// sample whose lowest corner is voxel v (dx fastest, then dy, dz; host: expand_corners), so a
-// sample is one load. Two views of the binding: uint8 records are 8 bytes, wider ones 16 per
-// 8 uint16, 32 per 8 floats.
+// The pool as slots of S^3 records, x fastest: record v holds the 2x2 corners (dx fastest, then
+// dy) of voxel v in its z slice (host: expand_corners), so a trilinear sample is two loads, at
+// v and v + S^2. Views of the binding by record size: 4 bytes (uint8), 8 (uint16), 16 (float).
+layout(std430, binding = BIND_POOL_BUFFER) readonly buffer PoolRec1 { uint pool_rec1[]; };
 layout(std430, binding = BIND_POOL_BUFFER) readonly buffer PoolRec2 { uvec2 pool_rec2[]; };
 layout(std430, binding = BIND_POOL_BUFFER) readonly buffer PoolRec4 { uvec4 pool_rec4[]; };
 // Bytes per voxel value: 1 (uint8), 2 (uint16, int16 shifted), 4 (float32).
@@ -45,14 +45,13 @@ float sample_brick(uint slot, vec3 slot_base, vec3 p) {
   uvec3 i0 = uvec3(i0f);
   uint v = slot * S * S * S + i0.x + S * (i0.y + S * i0.z);
   vec4 z0, z1;  // (c000, c100, c010, c110) and the same at z + 1
+  const uint sz = S * S;
   if (VOXEL_BYTES == 1u) {
-    uvec2 r = pool_rec2[v];
-    z0 = bytes4(r.x); z1 = bytes4(r.y);
+    z0 = bytes4(pool_rec1[v]); z1 = bytes4(pool_rec1[v + sz]);
   } else if (VOXEL_BYTES == 2u) {
-    uvec4 r = pool_rec4[v];
-    z0 = halves4(r.xy); z1 = halves4(r.zw);
+    z0 = halves4(pool_rec2[v]); z1 = halves4(pool_rec2[v + sz]);
   } else {
-    z0 = uintBitsToFloat(pool_rec4[2u * v]); z1 = uintBitsToFloat(pool_rec4[2u * v + 1u]);
+    z0 = uintBitsToFloat(pool_rec4[v]); z1 = uintBitsToFloat(pool_rec4[v + sz]);
   }
   vec4 c = mix(z0, z1, f.z);
   vec2 cy = mix(c.xy, c.zw, f.y);

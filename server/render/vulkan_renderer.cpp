@@ -61,24 +61,23 @@ VoxelFormat voxel_format(DType t) {
   return {VK_FORMAT_R8_UNORM, 1, 255.0, 0.0};
 }
 
-// The buffer pool's record of voxel (x, y, z): the 8 values a trilinear sample whose lowest
-// corner is that voxel reads, (x + dx, y + dy, z + dz) with dx fastest, then dy, dz (clamped at
-// the slot's far faces, which no sample's lowest corner reaches). One record is one load:
-// CPU drivers loop lane by lane over every storage-buffer load at divergent addresses, and 8
-// loads a sample were the largest cost of a pass (docs/bench/render.md).
+// The buffer pool's record of voxel (x, y, z): the 2x2 values (x + dx, y + dy, z), dx fastest
+// (clamped at the slot's far faces, which no sample's lowest corner reaches), so that a
+// trilinear sample is two loads, the records at z and z + 1: CPU drivers loop lane by lane over
+// every storage-buffer load at divergent addresses, and 8 loads a sample were the largest cost
+// of a pass. Records of all 8 corners (one load) were no faster and twice the bytes
+// (docs/bench/render.md).
 template <typename T>
 void expand_corners(const void* in, int S, void* out) {
   const T* v = static_cast<const T*>(in);
   T* o = static_cast<T*>(out);
   auto at = [&](int x, int y, int z) { return v[size_t(x) + size_t(S) * (size_t(y) + size_t(S) * size_t(z))]; };
   for (int z = 0; z < S; ++z) {
-    int z1 = std::min(z + 1, S - 1);
     for (int y = 0; y < S; ++y) {
       int y1 = std::min(y + 1, S - 1);
-      for (int x = 0; x < S; ++x, o += 8) {
+      for (int x = 0; x < S; ++x, o += 4) {
         int x1 = std::min(x + 1, S - 1);
         o[0] = at(x, y, z), o[1] = at(x1, y, z), o[2] = at(x, y1, z), o[3] = at(x1, y1, z);
-        o[4] = at(x, y, z1), o[5] = at(x1, y, z1), o[6] = at(x, y1, z1), o[7] = at(x1, y1, z1);
       }
     }
   }
@@ -245,7 +244,7 @@ class VulkanRenderer final : public FrameRenderer {
   PageLayout layout_;
   int b_ = 32, S_ = 36;
   size_t slot_voxels_ = 0, slot_bytes_ = 0;  // a render brick's voxels and data bytes
-  size_t dev_slot_bytes_ = 0;  // bytes of a pool slot on the device: slot_bytes_, or 8x for the corner buffer
+  size_t dev_slot_bytes_ = 0;  // bytes of a pool slot on the device: slot_bytes_, or 4x for the corner buffer
   uint32_t px_ = 1, py_ = 1, pz_ = 1;
   uint32_t wg_x_ = 8, wg_y_ = 8;
 
@@ -348,9 +347,9 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   const auto& lim = ctx_.props().limits;
   // CPU drivers filter textures in software, several times slower than reading a buffer
   // (docs/bench/render.md): there the pool is a storage buffer when it fits one binding. Its
-  // slots hold 8-corner records (expand_corners), so the same pool_mb holds 8x fewer bricks.
-  uint64_t want_buffer = std::max<uint64_t>(1, (cfg.pool_mb << 20) / (8 * slot_bytes_));
-  bool fits_buffer = want_buffer * 8 * slot_bytes_ <= lim.maxStorageBufferRange;
+  // slots hold 2x2-corner records (expand_corners), so the same pool_mb holds 4x fewer bricks.
+  uint64_t want_buffer = std::max<uint64_t>(1, (cfg.pool_mb << 20) / (4 * slot_bytes_));
+  bool fits_buffer = want_buffer * 4 * slot_bytes_ <= lim.maxStorageBufferRange;
   buffer_pool_ = ctx_.props().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU && fits_buffer;
   if (const char* m = std::getenv("GRIDLEAP_VK_POOL"); m && *m) {
     std::string mode(m);
@@ -365,7 +364,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
       throw UsageError("GRIDLEAP_VK_POOL: '" + mode + "' is neither image nor buffer");
     }
   }
-  dev_slot_bytes_ = buffer_pool_ ? 8 * slot_bytes_ : slot_bytes_;
+  dev_slot_bytes_ = buffer_pool_ ? 4 * slot_bytes_ : slot_bytes_;
   uint64_t want = std::max<uint64_t>(1, (cfg.pool_mb << 20) / dev_slot_bytes_);
   uint32_t max_per_axis = lim.maxImageDimension3D / uint32_t(S_);
   if (max_per_axis == 0) throw Error("vulkan: 3D images too small for bricks of " + std::to_string(b_));
@@ -1051,7 +1050,7 @@ bool VulkanRenderer::pass(PassStats* stats) {
     if (use[s] >= mark) ++ps.working_set_bricks;
     pool_.touch(s, use[s]);
   }
-  // Brick data bytes (what the paper counts), not the buffer pool's 8-corner records.
+  // Brick data bytes (what the paper counts), not the buffer pool's corner records.
   ps.working_set_bytes = ps.working_set_bricks * slot_bytes_;
   ps.readback_ms = ms_since(t_rb);
 
