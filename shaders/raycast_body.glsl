@@ -84,6 +84,19 @@ void store_ray(uint idx, RayState r) {
   rays4[3u * idx + 2u] = uvec4(r.samples, r.pad0, r.pad1, r.pad2);
 }
 
+// Level for at most pixel_error pixels of error at depth t: floor(log2(f * t / s0)), or the
+// orthographic one; level 0 for full-resolution frames.
+int level_at(float t) {
+  if ((FRAME_FLAGS & FRAME_FULL_RES) != 0u) return 0;
+  float lf = (FRAME_FLAGS & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * t, 1e-30)));
+  return clamp(int(lf), 0, int(LEVELS) - 1);
+}
+
+// The index of the first sample past t (at least one past k): where a leap lands.
+uint sample_past(uint k, float t, float t0, float Delta) {
+  return max(k + 1u, uint(max(ceil((t - t0) / Delta - 0.5), 0.0)));
+}
+
 #define texel_at(slot_base, local) sample_brick(slot, slot_base, (local) + float(GHOST))
 
 void main() {
@@ -178,11 +191,7 @@ void main() {
           pend = false;
           float tk = t0 + (float(k) + 0.5) * Delta;
           vec3 u = ou + tk * du;
-          int L = 0;
-          if ((fflags & FRAME_FULL_RES) == 0u) {
-            float lf = (fflags & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * tk, 1e-30)));
-            L = clamp(int(lf), 0, nl - 1);
-          }
+          int L = level_at(tk);
           ivec3 bk = brick_at(L, u);
           uint pi = page_index(L, bk);
           float texit = brick_exit(L, bk, ou, du);
@@ -229,11 +238,11 @@ void main() {
           }
           uint wsf = ws & PT_FLAG_MASK;
           if (Ls >= nl || wsf == PT_EMPTY_TREE) {
-            k = max(k + 1u, uint(max(ceil((texit - t0) / Delta - 0.5), 0.0)));
+            k = sample_past(k, texit, t0, Delta);
           } else {
             float tend = min(texit, brick_exit(Ls, bks, ou, du));
             if (wsf == PT_EMPTY) {
-              k = max(k + 1u, uint(max(ceil((tend - t0) / Delta - 0.5), 0.0)));
+              k = sample_past(k, tend, t0, Delta);
             } else {
               forced = true;
               fLs = Ls; fbks = bks; fws = ws; ftend = tend;
@@ -256,12 +265,7 @@ void main() {
             break;
           }
           vec3 u = ou + tk * du;
-          L = 0;
-          if ((fflags & FRAME_FULL_RES) == 0u) {
-            // Level for at most pixel_error pixels of error: floor(log2(f * depth / s0)).
-            float lf = (fflags & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * tk, 1e-30)));
-            L = clamp(int(lf), 0, nl - 1);
-          }
+          L = level_at(tk);
           bk = brick_at(L, u);
           pi = page_index(L, bk);
           w = page[pi];
@@ -269,7 +273,7 @@ void main() {
           wf = w & PT_FLAG_MASK;
           if (forced || (wf != PT_EMPTY && wf != PT_EMPTY_TREE)) break;
           flags |= RAY_LEAPT;
-          k = max(k + 1u, uint(max(ceil((texit - t0) / Delta - 0.5), 0.0)));
+          k = sample_past(k, texit, t0, Delta);
         }
         if (end) break;
         int Ls = L;
@@ -335,7 +339,7 @@ void main() {
                                     dpos.z ? ch.z == int(cb) : cl.z == 0);
             tc = mix(tc, vec3(3.0e38), bvec3(uvec3(open_face) | uvec3(lessThan(abs(du), vec3(1e-30)))));
             float tcell = min(min(tc.x, min(tc.y, tc.z)), min(tend, t1));
-            k = max(k + 1u, uint(max(ceil((tcell - t0) / Delta - 0.5), 0.0)));
+            k = sample_past(k, tcell, t0, Delta);
             flags |= RAY_LEAPT;
             continue;
           }
