@@ -31,7 +31,8 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 #define BIND_POOL_BUFFER 10  // buffer uint pool_words[]: the brick pool as a buffer (other mode)
 #define BIND_CELLS 11     // buffer uint cells[]: per pool slot, CELL_BITS per CELL^3 cell: its empty radius (below)
 #define BIND_RAY_LIST 12  // buffer uint ray_list[2 * W * H]: two halves, the rays a pass left unfinished (x | y << 16)
-#define BINDING_COUNT 13
+#define BIND_TILE_RANGE 13  // buffer vec2 tile_range[]: per RAY_TILE^2 pixel tile, where its rays may meet anything visible (render/ray_bounds.h)
+#define BINDING_COUNT 14
 
 // ---- page table words (paper section 3.3) ----------------------------------------------------
 // The top two bits say what the brick is; a resident brick keeps its pool slot in the rest.
@@ -80,6 +81,9 @@ GLP_CONST(uint, CELL, 4u);
 // brick's faces count as empty: the leap stops at the brick's exit anyway.
 GLP_CONST(uint, CELL_BITS, 4u);
 GLP_CONST(uint, CELL_RADIUS_MAX, 15u);
+// Pixels per edge of the tiles whose rays share one t range of tile_range (a frame's first pass
+// starts each ray at its tile's start and ends it at its end).
+GLP_CONST(uint, RAY_TILE, 8u);
 
 struct LevelInfo {
   ivec4 dims;   // voxels per axis, w unused
@@ -99,7 +103,7 @@ struct FrameUniforms {
   uvec4 image;     // x W, y H, z flags (FRAME_*, also the pipeline's FRAME_FLAGS), w pass mark (for slot_use)
   uvec4 misc;      // x level count, y brick edge b, z hash size, w cells per brick axis (b / CELL)
   uvec4 list;      // x rays the last pass left unfinished (a resuming pass runs just those), y offset of
-                   // their list in ray_list, z offset of the list this pass writes, w unused
+                   // their list in ray_list, z offset of the list this pass writes, w tiles per row of tile_range
   LevelInfo levels[MAX_LEVELS];
 };
 

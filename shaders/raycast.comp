@@ -25,6 +25,7 @@ layout(std430, binding = BIND_SLOT_USE) coherent buffer SlotUse { uint slot_use[
 layout(std430, binding = BIND_COUNTERS) coherent buffer CountersBlock { Counters counters; };
 layout(std430, binding = BIND_CELLS) readonly buffer Cells { uint cell_bits[]; };
 layout(std430, binding = BIND_RAY_LIST) buffer RayList { uint ray_list[]; };
+layout(std430, binding = BIND_TILE_RANGE) readonly buffer TileRange { vec2 tile_range[]; };
 
 // The pool as a 3D image atlas: hardware trilinear filtering (texel centres at +0.5).
 float sample_brick(uint slot, vec3 slot_base, vec3 p) {

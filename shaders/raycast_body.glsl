@@ -167,6 +167,22 @@ void main() {
       const uint b = BRICK;
       uint mark = fr.image.w;
       uint k = st.k;
+      if ((fflags & FRAME_FRESH) != 0u) {
+        // Outside its tile's range a ray meets only empty bricks and cells (the host projected
+        // everything else, render/ray_bounds.h): it starts at the first sample past the range's
+        // start and ends at its end, as if it had leapt there.
+        vec2 tr = tile_range[(pix.y / RAY_TILE) * fr.list.w + pix.x / RAY_TILE];
+        float lo = max(tr.x, t0), hi = min(tr.y, t1);
+        bool any = t0 + 0.5 * Delta < t1;
+        if (lo < hi) {
+          k = uint(max(ceil((lo - t0) / Delta - 0.5), 0.0));
+          if (any && (k > 0u || hi < t1)) flags |= RAY_LEAPT;
+          t1 = hi;
+        } else {
+          if (any) flags |= RAY_LEAPT;
+          t1 = t0;
+        }
+      }
       uint last_key = 0u;
       // Once a probe sequence of the shared half failed, the table is (nearly) full: this ray
       // stops probing it (its requests count as dropped), which keeps a flooded table cheap.

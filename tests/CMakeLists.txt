@@ -20,6 +20,10 @@ foreach(lib store image render batch net)
     gridleap_test_dir(${lib} gridleap_${lib})
   endif()
 endforeach()
+# The renderer's tests build page-table words from the header the shaders share.
+if(TARGET test_render)
+  target_include_directories(test_render PRIVATE ${GRIDLEAP_ROOT}/shaders)
+endif()
 # The CLI tests write their bad inputs with the store's format libraries (libtiff, zlib).
 if(TARGET gridleap_store)
   gridleap_test_dir(cli gridleap_core gridleap_store)

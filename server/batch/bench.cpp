@@ -117,7 +117,7 @@ nlohmann::json ScenarioResult::to_json(bool with_passes) const {
       {"median_passes", median(passes)},
       {"stages_ms",
        {{"raycast", sum.raycast_ms}, {"readback", sum.readback_ms}, {"io", sum.io_ms},
-        {"decompress", sum.decompress_ms}, {"upload", sum.upload_ms}, {"classify", sum.classify_ms},
+        {"decompress", sum.decompress_ms}, {"upload", sum.upload_ms}, {"classify", sum.classify_ms}, {"bounds", sum.bounds_ms},
         {"total", sum.total_ms}}},
       {"bricks_loaded", sum.bricks_loaded},
       {"bricks_evicted", sum.bricks_evicted},

@@ -12,6 +12,7 @@ nlohmann::json PassStats::to_json() const {
       {"decompress_ms", decompress_ms},
       {"upload_ms", upload_ms},
       {"classify_ms", classify_ms},
+      {"bounds_ms", bounds_ms},
       {"total_ms", total_ms},
       {"bricks_requested", bricks_requested},
       {"requests_dropped", requests_dropped},
@@ -33,6 +34,7 @@ void PassStats::accumulate(const PassStats& o) {
   decompress_ms += o.decompress_ms;
   upload_ms += o.upload_ms;
   classify_ms += o.classify_ms;
+  bounds_ms += o.bounds_ms;
   total_ms += o.total_ms;
   bricks_requested += o.bricks_requested;
   requests_dropped += o.requests_dropped;

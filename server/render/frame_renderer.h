@@ -49,7 +49,7 @@ struct RendererConfig {
 
 struct PassStats {
   double raycast_ms = 0, readback_ms = 0, io_ms = 0, decompress_ms = 0, upload_ms = 0,
-         classify_ms = 0, total_ms = 0;
+         classify_ms = 0, bounds_ms = 0, total_ms = 0;  // bounds: the rays' tile ranges (ray_bounds.h)
   uint64_t bricks_requested = 0, requests_dropped = 0, bricks_loaded = 0, bricks_evicted = 0;
   uint64_t working_set_bricks = 0, working_set_bytes = 0;
   uint64_t cache_hits = 0, cache_misses = 0;

@@ -33,6 +33,7 @@
 #include "render/brick_pool.h"
 #include "render/empty_radius.h"
 #include "render/page_table.h"
+#include "render/ray_bounds.h"
 #include "render/vk_context.h"
 
 namespace gridleap {
@@ -233,6 +234,7 @@ class VulkanRenderer final : public FrameRenderer {
   void fill_layers() const;
   size_t raster_index(size_t i) const;
   void write_uniforms(int rw, int rh);
+  void write_tile_ranges(int rw, int rh);
   uint32_t frame_flags() const;
   VkPipeline pipeline_for(uint32_t flags);
   uint32_t* pages() const { return pages_.as<uint32_t>(); }
@@ -254,6 +256,8 @@ class VulkanRenderer final : public FrameRenderer {
   vk::Buffer pool_buf_;
   vk::USampler sampler_;
   vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, staging_, ray_list_;
+  vk::Buffer tile_range_;       // per RAY_TILE tile of the raster, where its rays may meet anything (ray_bounds.h)
+  bool ray_bounds_ = true;      // GRIDLEAP_VK_RAY_BOUNDS=0: every tile's range is everything (benchmarks)
   size_t staging_slots_ = 0;
   vk::UShaderModule shader_;
   vk::UDescriptorSetLayout dsl_;
@@ -333,6 +337,12 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
       throw UsageError(std::string("GRIDLEAP_VK_WORKGROUP: '") + wg + "' is not WxH");
     wg_x_ = x;
     wg_y_ = y;
+  }
+
+  if (const char* rb = std::getenv("GRIDLEAP_VK_RAY_BOUNDS"); rb && *rb) {
+    std::string v(rb);
+    if (v != "0" && v != "1") throw UsageError("GRIDLEAP_VK_RAY_BOUNDS: '" + v + "' is neither 0 nor 1");
+    ray_bounds_ = v == "1";
   }
 
   VkFormatProperties fp;
@@ -591,6 +601,8 @@ void VulkanRenderer::resize_outputs(int w, int h) {
   color_ = vk::Buffer(ctx_, n * 16, storage, true);
   layers_ = vk::Buffer(ctx_, n * 16, storage, true);
   ray_list_ = vk::Buffer(ctx_, 2 * n * 4, storage, false);
+  uint64_t tiles = uint64_t((w + gpu::RAY_TILE - 1) / gpu::RAY_TILE) * uint64_t((h + gpu::RAY_TILE - 1) / gpu::RAY_TILE);
+  tile_range_ = vk::Buffer(ctx_, tiles * 8, storage, true);
   out_w_ = w;
   out_h_ = h;
   update_descriptors();
@@ -610,6 +622,7 @@ void VulkanRenderer::update_descriptors() {
   set_buf(BIND_COUNTERS, counters_);
   set_buf(BIND_CELLS, cells_);
   set_buf(BIND_RAY_LIST, ray_list_);
+  set_buf(BIND_TILE_RANGE, tile_range_);
   if (buffer_pool_) set_buf(BIND_POOL_BUFFER, pool_buf_);
   VkDescriptorImageInfo ii{sampler_.get(), atlas_.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
   std::vector<VkWriteDescriptorSet> writes;
@@ -949,13 +962,62 @@ void VulkanRenderer::write_uniforms(int rw, int rh) {
   u.image = {uint32_t(rw), uint32_t(rh), frame_flags(), 2 * pass_counter_};
   u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, uint32_t(cb_)};
   uint32_t half = uint32_t(out_w_) * uint32_t(out_h_);
-  u.list = {listed_, list_half_ * half, (list_half_ ^ 1u) * half, 0};
+  u.list = {listed_, list_half_ * half, (list_half_ ^ 1u) * half, (uint32_t(rw) + gpu::RAY_TILE - 1) / gpu::RAY_TILE};
   for (int L = 0; L < layout_.levels(); ++L) {
     const LevelLayout& l = layout_.level(L);
     u.levels[L].dims = {int32_t(l.dims[0]), int32_t(l.dims[1]), int32_t(l.dims[2]), 0};
     u.levels[L].grid = {int32_t(l.grid[0]), int32_t(l.grid[1]), int32_t(l.grid[2]), int32_t(l.offset)};
   }
   std::memcpy(uniforms_.mapped(), &u, sizeof(u));
+}
+
+// Before a frame's first pass (and its preview's): from the page table and cell bits the pass
+// will read, each tile's range of t where its rays may meet something visible.
+void VulkanRenderer::write_tile_ranges(int rw, int rh) {
+  RayCamera rc = ray_camera(cam_, rw, rh, double(p_.width) / p_.height);
+  TileBounds tb(rc, int(gpu::RAY_TILE));
+  VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
+  const double inf = std::numeric_limits<double>::infinity();
+  if (!ray_bounds_) {
+    tb.add_all(-inf, inf);
+  } else {
+    VisibleScene sc;
+    sc.layout = &layout_;
+    sc.pages = pages();
+    sc.half = geo.half;
+    // The t interval of each level, as the shader's level_at picks them (widened for float
+    // rounding: a sample near a boundary may take either level).
+    int nl = layout_.levels();
+    sc.level_t.assign(size_t(nl), {1.0, 0.0});
+    bool ortho = cam_.projection == Projection::Orthographic;
+    if (p_.full_res) {
+      sc.level_t[0] = {0.0, inf};
+    } else if (ortho) {
+      double lodf = std::floor(std::log2(cam_.height * p_.pixel_error / (p_.height * geo.delta)));
+      int L = int(std::clamp(lodf, 0.0, double(nl - 1)));
+      sc.level_t[size_t(L)] = {0.0, inf};
+    } else {
+      double f = 2.0 * std::tan(cam_.fov_y * M_PI / 360.0) * p_.pixel_error / p_.height / geo.delta;
+      for (int L = 0; L < nl; ++L) {
+        double a = L == 0 ? 0.0 : std::ldexp(1.0, L) / f * (1 - 1e-3);
+        double z = L == nl - 1 ? inf : std::ldexp(1.0, L + 1) / f * (1 + 1e-3);
+        sc.level_t[size_t(L)] = {a, z};
+      }
+    }
+    const uint32_t* cw = cells_.as<uint32_t>();
+    sc.cells = [&](uint32_t slot, std::vector<uint8_t>& vis) {
+      constexpr size_t per_word = 32 / gpu::CELL_BITS;
+      const uint32_t* w = cw + size_t(slot) * cwords_;
+      for (size_t c = 0; c < ncells_; ++c)
+        vis[c] = ((w[c / per_word] >> (gpu::CELL_BITS * (c % per_word))) & gpu::CELL_RADIUS_MAX) == 0;
+    };
+    sc.cells_per_axis = cb_;
+    sc.cell = int(gpu::CELL);
+    add_visible(tb, sc);
+  }
+  // A step to spare either side for the float arithmetic of the shader's sample positions.
+  std::vector<float> r = tb.ranges(p_.step * geo.delta);
+  std::memcpy(tile_range_.mapped(), r.data(), r.size() * sizeof(float));
 }
 
 bool VulkanRenderer::pass(PassStats* stats) {
@@ -991,6 +1053,11 @@ bool VulkanRenderer::pass(PassStats* stats) {
   write_uniforms(rw, rh);
   uint32_t flags = frame_flags();
   bool fresh = (flags & gpu::FRAME_FRESH) != 0;
+  if (fresh) {
+    auto t_b = Clock::now();
+    write_tile_ranges(rw, rh);
+    ps.bounds_ms = ms_since(t_b);
+  }
   VkPipeline pipe = pipeline_for(flags);
   uint32_t wg = wg_x_ * wg_y_;
 
