@@ -34,44 +34,57 @@ TileBounds::TileBounds(const RayCamera& cam, int tile) : cam_(cam), tile_(tile) 
   hi_.assign(lo_.size(), -std::numeric_limits<double>::infinity());
 }
 
-TileBounds::Footprint TileBounds::measure(const glm::dvec3& lo, const glm::dvec3& hi, double t_from,
-                                          double t_to) const {
-  Footprint fp;
+TileBounds::Projected TileBounds::project(const glm::dvec3& p) const {
   const RayCamera& c = cam_;
-  double xmin = std::numeric_limits<double>::infinity(), xmax = -xmin, ymin = xmin, ymax = -xmin;
-  double tmin = xmin, tmax = -xmin;
-  bool whole = false;
-  for (int i = 0; i < 8; ++i) {
-    glm::dvec3 p((i & 1) ? hi.x : lo.x, (i & 2) ? hi.y : lo.y, (i & 4) ? hi.z : lo.z);
-    glm::dvec3 v = p - c.eye;
-    double z = glm::dot(v, c.f), x = glm::dot(v, c.r), y = glm::dot(v, c.u);
-    double xn, yn;
-    if (c.ortho) {
-      tmin = std::min(tmin, z);
-      tmax = std::max(tmax, z);
-      xn = x / (c.aspect * 0.5 * c.view_h);
-      yn = y / (0.5 * c.view_h);
-    } else {
-      tmax = std::max(tmax, glm::length(v));
-      // A corner at or behind the eye: the box's image is not the hull of its corners' images.
-      if (z <= 1e-9) {
-        whole = true;
-        continue;
-      }
-      xn = x / (z * c.aspect * c.tan_half);
-      yn = y / (z * c.tan_half);
+  glm::dvec3 v = p - c.eye;
+  double z = glm::dot(v, c.f), x = glm::dot(v, c.r), y = glm::dot(v, c.u);
+  Projected q;
+  if (c.ortho) {
+    q.t = z;
+    q.x = x / (c.aspect * 0.5 * c.view_h);
+    q.y = y / (0.5 * c.view_h);
+    q.in_front = true;
+  } else {
+    q.t = glm::length(v);
+    // At or behind the eye a point's image is not where rays through it start.
+    q.in_front = z > 1e-9;
+    if (q.in_front) {
+      q.x = x / (z * c.aspect * c.tan_half);
+      q.y = y / (z * c.tan_half);
     }
-    xmin = std::min(xmin, xn);
-    xmax = std::max(xmax, xn);
-    ymin = std::min(ymin, yn);
-    ymax = std::max(ymax, yn);
   }
-  // The nearest point of the box, for the smallest distance any ray travels to reach it.
-  if (!c.ortho) tmin = glm::length(glm::clamp(c.eye, lo, hi) - c.eye);
-  fp.t_lo = std::max(tmin, t_from);
+  return q;
+}
+
+double TileBounds::nearest(const glm::dvec3& lo, const glm::dvec3& hi) const {
+  if (cam_.ortho) return -std::numeric_limits<double>::infinity();
+  return glm::length(glm::clamp(cam_.eye, lo, hi) - cam_.eye);
+}
+
+TileBounds::Footprint TileBounds::footprint(const Projected* pts, int n, double t_lo, double t_from, double t_to) const {
+  Footprint fp;
+  double xmin = std::numeric_limits<double>::infinity(), xmax = -xmin, ymin = xmin, ymax = -xmin, tmin = xmin,
+         tmax = -xmin;
+  bool whole = false;
+  for (int i = 0; i < n; ++i) {
+    const Projected& q = pts[i];
+    tmin = std::min(tmin, q.t);
+    tmax = std::max(tmax, q.t);
+    // A body reaching behind the eye: its image is not the hull of its points' images.
+    if (!q.in_front) {
+      whole = true;
+      continue;
+    }
+    xmin = std::min(xmin, q.x);
+    xmax = std::max(xmax, q.x);
+    ymin = std::min(ymin, q.y);
+    ymax = std::max(ymax, q.y);
+  }
+  // Orthographic t is linear: its smallest over a box is at a corner.
+  fp.t_lo = std::max(cam_.ortho ? tmin : t_lo, t_from);
   fp.t_hi = std::min(tmax, t_to);
   if (fp.t_hi < fp.t_lo) return fp;
-  const int W = c.width, H = c.height;
+  const int W = cam_.width, H = cam_.height;
   int px0 = 0, px1 = W - 1, py0 = 0, py1 = H - 1;
   if (!whole) {
     // Pixel centres: x = 2 (px + 0.5) / W - 1, y = 1 - 2 (py + 0.5) / H; one pixel to spare
@@ -93,6 +106,14 @@ TileBounds::Footprint TileBounds::measure(const glm::dvec3& lo, const glm::dvec3
   fp.y0 = py0 / tile_;
   fp.y1 = py1 / tile_;
   return fp;
+}
+
+TileBounds::Footprint TileBounds::measure(const glm::dvec3& lo, const glm::dvec3& hi, double t_from,
+                                          double t_to) const {
+  Projected q[8];
+  for (int i = 0; i < 8; ++i)
+    q[i] = project(glm::dvec3((i & 1) ? hi.x : lo.x, (i & 2) ? hi.y : lo.y, (i & 4) ? hi.z : lo.z));
+  return footprint(q, 8, nearest(lo, hi), t_from, t_to);
 }
 
 void TileBounds::add(const Footprint& fp) {
@@ -144,6 +165,7 @@ struct Visitor {
   std::vector<double> finer_hi;  // per level: the farthest t at which rays sample a finer level
   long visited = 0;
   std::vector<uint8_t> vis;
+  std::vector<TileBounds::Projected> grid;
 
   // Voxel-edge coordinates x of level L (0 .. dims) to world.
   glm::dvec3 world(int L, const glm::dvec3& x) const {
@@ -200,19 +222,39 @@ struct Visitor {
   }
 
   void add_cells(int L, uint32_t slot, const glm::dvec3& vlo, const glm::dvec3& vhi, const std::array<double, 2>& lt) {
-    const int n = sc.cells_per_axis;
+    const int n = sc.cells_per_axis, g = n + 1;
     vis.assign(size_t(n) * n * n, 1);
     sc.cells(slot, vis);
     const double c = sc.cell;
+    // The images of the cell corners, once per brick.
+    grid.resize(size_t(g) * g * g);
+    for (int z = 0; z < g; ++z)
+      for (int y = 0; y < g; ++y)
+        for (int x = 0; x < g; ++x)
+          grid[size_t(x + g * (y + g * z))] = tb.project(world(L, glm::min(vlo + glm::dvec3(x, y, z) * c, vhi)));
+    TileBounds::Projected q[8];
     for (int z = 0; z < n; ++z)
       for (int y = 0; y < n; ++y)
-        for (int x = 0; x < n; ++x) {
-          if (!vis[size_t(x + n * (y + n * z))]) continue;
-          // A sample belongs to the cell its clamped position falls in: up to half a voxel
-          // past the cell's face on either side (and edge cells reach the brick's faces).
+        for (int x = 0; x < n;) {
+          if (!vis[size_t(x + n * (y + n * z))]) {
+            ++x;
+            continue;
+          }
+          // A run of visible cells along x makes one box (far fewer tiles to update than one
+          // per cell, and hardly looser).
+          int xe = x;
+          while (xe + 1 < n && vis[size_t(xe + 1 + n * (y + n * z))]) ++xe;
+          // A sample belongs to the cell its clamped position falls in: up to half a voxel past
+          // the cell's faces (edge cells reach the brick's faces). The cells with a voxel to
+          // spare past their far faces give the nearest t; their image lies inside that of the
+          // box one cell longer along each axis, whose corners are grid points.
           glm::dvec3 lo = vlo + glm::dvec3(x, y, z) * c;
-          glm::dvec3 hi = glm::min(lo + glm::dvec3(c + 1.0), vhi);
-          tb.add_box(world(L, lo), world(L, hi), lt[0], lt[1]);
+          glm::dvec3 hi = glm::min(vlo + glm::dvec3(xe + 1, y + 1, z + 1) * c + 1.0, vhi);
+          int x1 = std::min(xe + 2, n), y1 = std::min(y + 2, n), z1 = std::min(z + 2, n);
+          for (int i = 0; i < 8; ++i)
+            q[i] = grid[size_t(((i & 1) ? x1 : x) + g * (((i & 2) ? y1 : y) + g * ((i & 4) ? z1 : z)))];
+          tb.add(tb.footprint(q, 8, tb.nearest(world(L, lo), world(L, hi)), lt[0], lt[1]));
+          x = xe + 1;
         }
   }
 };
@@ -222,7 +264,7 @@ struct Visitor {
 long add_visible(TileBounds& tb, const VisibleScene& sc) {
   const int nl = sc.layout->levels();
   GL_CHECK(int(sc.level_t.size()) == nl);
-  Visitor v{tb, sc, std::vector<double>(size_t(nl), -std::numeric_limits<double>::infinity()), 0, {}};
+  Visitor v{tb, sc, std::vector<double>(size_t(nl), -std::numeric_limits<double>::infinity()), 0, {}, {}};
   for (int L = 1; L < nl; ++L) {
     const auto& p = sc.level_t[size_t(L - 1)];
     v.finer_hi[size_t(L)] = std::max(v.finer_hi[size_t(L - 1)], p[0] <= p[1] ? p[1] : -std::numeric_limits<double>::infinity());

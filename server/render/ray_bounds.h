@@ -50,6 +50,19 @@ class TileBounds {
     long tiles() const { return empty() ? 0 : long(x1 - x0 + 1) * (y1 - y0 + 1); }
   };
   Footprint measure(const glm::dvec3& lo, const glm::dvec3& hi, double t_from, double t_to) const;
+  // A point's image and its t (distance from the eye, or depth along f when orthographic).
+  struct Projected {
+    double x = 0, y = 0, t = 0;  // x, y: the model's normalised screen coordinates
+    bool in_front = false;       // perspective: ahead of the eye, so that x, y mean something
+  };
+  Projected project(const glm::dvec3& p) const;
+  // The footprint of a convex body given the images of points whose hull holds it, the nearest
+  // t of the body (t_lo), the range [t_from, t_to] that matters; its farthest t is the largest
+  // of the points'.
+  Footprint footprint(const Projected* pts, int n, double t_lo, double t_from, double t_to) const;
+  // Perspective: the distance from the eye to the box; orthographic: -inf (the caller takes the
+  // smallest t of its corners).
+  double nearest(const glm::dvec3& lo, const glm::dvec3& hi) const;
   void add(const Footprint& fp);
   void add_box(const glm::dvec3& lo, const glm::dvec3& hi, double t_from, double t_to) { add(measure(lo, hi, t_from, t_to)); }
   // Every ray may meet something anywhere in [t_lo, t_hi].
@@ -82,7 +95,7 @@ struct VisibleScene {
   int cells_per_axis = 8;  // brick edge / CELL
   int cell = 4;            // voxels per cell edge
   long node_budget = 1 << 16;  // bricks visited before the rest is added unrefined
-  long refine_tiles = 16;      // resident bricks covering at least this many tiles are added cell by cell
+  long refine_tiles = 64;      // resident bricks covering at least this many tiles are added cell by cell
 };
 // Adds every box that may hold visible data: bricks of the levels rays sample, visited from the
 // coarsest level down where rays sample finer ones; missing bricks whole, resident ones by
