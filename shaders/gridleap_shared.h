@@ -47,7 +47,6 @@ GLP_CONST(uint, PT_SLOT_MASK, 0x3FFFFFFFu);
 GLP_CONST(uint, PT_MISSING_NONEMPTY, 0x00000001u);
 
 // ---- ray state flags -------------------------------------------------------------------------
-GLP_CONST(uint, RAY_FINISHED, 1u);     // nothing left to load: the colour is final
 GLP_CONST(uint, RAY_HAS_DEPTH, 2u);    // depth holds where A first reached 0.5
 GLP_CONST(uint, RAY_LEAPT, 4u);        // leapt over at least one empty brick
 GLP_CONST(uint, RAY_SAMPLED, 8u);      // met non-zero opacity

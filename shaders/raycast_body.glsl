@@ -141,7 +141,7 @@ void main() {
     bool missed = false;
     RayState resume = st;
 
-    if ((flags & RAY_FINISHED) == 0u) {
+    {
       float x = 2.0 * (float(pix.x) + 0.5) / float(W) - 1.0;
       float y = 1.0 - 2.0 * (float(pix.y) + 0.5) / float(H);
       vec3 o, d;
@@ -421,13 +421,10 @@ void main() {
     out_color[idx] = outc;
     out_layers[idx] = vec4((flags & RAY_HAS_DEPTH) != 0u ? depth : uintBitsToFloat(0x7F800000u),
                            mean_lod, float(cls), 0.0);
-    // Every ray that ran was unfinished (a resuming pass runs only those): its state is
-    // written once, as three 16-byte stores (one lane loop each on CPU drivers, against one per
-    // member for a struct store).
-    RayState fin;
-    fin.color = acc; fin.k = 0u; fin.flags = flags | RAY_FINISHED; fin.depth = depth;
-    fin.lod_sum = lod_sum; fin.samples = nsamp; fin.pad0 = 0u; fin.pad1 = 0u; fin.pad2 = 0u;
-    store_ray(idx, missed ? resume : fin);
+    // Only a ray that lacked data runs again (the next pass runs the listed ones; a frame's
+    // first pass reads no state): its state is written as three 16-byte stores (one lane loop
+    // each on CPU drivers, against one per member for a struct store), a finished ray's not at all.
+    if (missed) store_ray(idx, resume);
     done = missed ? 0u : 1u;
     unfinished = missed ? 1u : 0u;
   }
