@@ -24,7 +24,7 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 #define BIND_RAYS 3       // buffer RayState rays[]: per-pixel resume state
 #define BIND_COLOR 4      // buffer vec4 color[]: premultiplied (C, A) of this pass
 #define BIND_LAYERS 5     // buffer vec4 layers[]: depth, mean level, class, 0
-#define BIND_TF 6         // uniform vec4 tf[TF_ENTRIES]: baked TF, alpha corrected for the step Delta
+#define BIND_TF 6         // uniform uvec4 tf[TF_ENTRIES]: baked TF (x rgb, y alpha corrected for Delta; TF_RGB_BITS)
 #define BIND_POOL 7       // sampler3D: the brick atlas
 #define BIND_SLOT_USE 8   // buffer uint slot_use[]: last pass mark per pool slot
 #define BIND_COUNTERS 9   // buffer Counters
@@ -69,7 +69,10 @@ GLP_CONST(uint, FRAME_FRESH, 64u);  // the frame's first pass: every ray starts 
 
 GLP_CONST(uint, MAX_LEVELS, 24u);
 GLP_CONST(uint, MAX_PROBES, 10u);   // hash-table probes before a request is dropped
-GLP_CONST(uint, TF_ENTRIES, 4096u); // baked transfer-function table
+GLP_CONST(uint, TF_ENTRIES, 4096u); // baked transfer-function table, read at the nearest entry
+// A table entry is two words: x holds r, g, b as unorms of TF_RGB_BITS (r lowest), y the float
+// bits of alpha. One two-word gather a sample: CPU drivers gather uniform loads word by word.
+GLP_CONST(uint, TF_RGB_BITS, 10u);
 GLP_CONST(uint, GHOST, 2u);         // ghost voxels per side of a render brick (trilinear + gradient)
 // Edge of the cells inside a render brick that rays leap over when the TF makes them empty
 // (finer than the paper's per-brick leaping; the brick edge must be a multiple of it).

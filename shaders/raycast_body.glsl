@@ -58,10 +58,12 @@ float brick_exit(int L, ivec3 bk, vec3 ou, vec3 du) {
   return min(t.x, min(t.y, t.z));
 }
 
+// The nearest entry (the table has 4096; host: Classify judges emptiness on the same entries).
 vec4 tf_lookup(float s) {
-  float x = s * float(TF_ENTRIES - 1u);
-  uint i = min(uint(x), TF_ENTRIES - 2u);
-  return mix(tf[i], tf[i + 1u], x - float(i));
+  uvec2 e = tf[uint(s * float(TF_ENTRIES - 1u) + 0.5)].xy;
+  const uint mask = (1u << TF_RGB_BITS) - 1u;
+  vec3 rgb = vec3(uvec3(e.x, e.x >> TF_RGB_BITS, e.x >> (2u * TF_RGB_BITS)) & mask) * (1.0 / float(mask));
+  return vec4(rgb, uintBitsToFloat(e.y));
 }
 
 // The frame's FRAME_* flags, fixed per pipeline (VulkanRenderer::pipeline_for) so that the

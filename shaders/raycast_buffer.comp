@@ -19,7 +19,7 @@ layout(std430, binding = BIND_HASH) coherent buffer Hash { uint hash_table[]; };
 layout(std430, binding = BIND_RAYS) buffer Rays { uvec4 rays4[]; };  // RayState[], 3 words of 16 bytes each
 layout(std430, binding = BIND_COLOR) writeonly buffer ColorOut { vec4 out_color[]; };
 layout(std430, binding = BIND_LAYERS) writeonly buffer LayersOut { vec4 out_layers[]; };
-layout(std140, binding = BIND_TF) uniform TfBlock { vec4 tf[TF_ENTRIES]; };
+layout(std140, binding = BIND_TF) uniform TfBlock { uvec4 tf[TF_ENTRIES]; };
 // The pool as slots of S^3 records, x fastest: record v holds the 2x2 corners (dx fastest, then
 // dy) of voxel v in its z slice (host: expand_corners), so a trilinear sample is two loads, at
 // v and v + S^2. Views of the binding by record size: 4 bytes (uint8), 8 (uint16), 16 (float).

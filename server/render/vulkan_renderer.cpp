@@ -170,8 +170,8 @@ void cell_ranges(DType t, const void* p, int S, int cb, double vmin, double vsca
 }
 
 // Emptiness of a value range under a transfer function (section 3.3), judged on the baked
-// table the shader reads: a sample of value s reads entries floor(x) and floor(x) + 1 (weight
-// x - floor(x)), x = s (TF_ENTRIES - 1). The test widens [x0, x1] by 1e-3 entries for the
+// table the shader reads: a sample of value s reads entry round(x), x = s (TF_ENTRIES - 1), which
+// lies between floor(x) and ceil(x). The test widens [x0, x1] by 1e-3 entries for the
 // shader's float rounding, except at an end the range clamps to: values at or below the TF's
 // low end map to exactly 0 there too, so a zero background next to a ramp starting at 0 stays
 // empty.
@@ -912,8 +912,20 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
   // Opacity per sample of spacing Delta = step * delta: alpha = 1 - (1 - a)^step (model section
   // 3), baked once per frame so the shader needs no pow at level 0.
   auto baked = tf.bake(int(gpu::TF_ENTRIES));
-  for (auto& e : baked) e[3] = float(1.0 - std::pow(1.0 - std::min(double(e[3]), 1.0), p.step));
-  std::memcpy(tf_buf_.mapped(), baked.data(), baked.size() * 16);
+  auto* entry = tf_buf_.as<uint32_t>();
+  const double rgb_max = double((1u << gpu::TF_RGB_BITS) - 1);
+  for (size_t i = 0; i < baked.size(); ++i) {
+    const auto& e = baked[i];
+    uint32_t rgb = 0;
+    for (int c = 0; c < 3; ++c)
+      rgb |= uint32_t(std::lround(std::clamp(double(e[c]), 0.0, 1.0) * rgb_max)) << (c * gpu::TF_RGB_BITS);
+    float a = float(1.0 - std::pow(1.0 - std::min(double(e[3]), 1.0), p.step));
+    uint32_t abits;
+    std::memcpy(&abits, &a, 4);
+    entry[4 * i] = rgb;
+    entry[4 * i + 1] = abits;
+    entry[4 * i + 2] = entry[4 * i + 3] = 0;
+  }
   frame_started_ = true;
   reset_rays_ = true;
   preview_next_ = p.preview > 1;
