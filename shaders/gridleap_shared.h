@@ -32,7 +32,8 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 #define BIND_CELLS 11     // buffer uint cells[]: per pool slot, CELL_BITS per CELL^3 cell: its empty radius (below)
 #define BIND_RAY_LIST 12  // buffer uint ray_list[2 * W * H]: two halves, the rays a pass left unfinished (x | y << 16)
 #define BIND_TILE_RANGE 13  // buffer vec2 tile_range[]: per RAY_TILE^2 pixel tile, where its rays may meet anything visible (render/ray_bounds.h)
-#define BINDING_COUNT 14
+#define BIND_TILE_LIST 14  // buffer uint tile_list[]: a first pass's tiles (x | y << 16), those with a range first
+#define BINDING_COUNT 15
 
 // ---- page table words (paper section 3.3) ----------------------------------------------------
 // The top two bits say what the brick is; a resident brick keeps its pool slot in the rest.
@@ -66,6 +67,9 @@ GLP_CONST(uint, FRAME_GREEDY, 8u);
 GLP_CONST(uint, FRAME_DEBUG_CLASS, 16u);
 GLP_CONST(uint, FRAME_DEBUG_LOD, 32u);
 GLP_CONST(uint, FRAME_FRESH, 64u);  // the frame's first pass: every ray starts at its entry, no state to read
+// The dispatch of a first pass over the tiles whose rays meet nothing: the march is compiled out
+// (CPU drivers run every loop body once per SIMD row, even with no lane in it).
+GLP_CONST(uint, FRAME_EMPTY, 128u);
 
 GLP_CONST(uint, MAX_LEVELS, 24u);
 GLP_CONST(uint, MAX_PROBES, 10u);   // hash-table probes before a request is dropped
@@ -119,6 +123,11 @@ struct RayState {
   uint pad0, pad1, pad2;
 };
 
+// Push constants of the raycast: where in tile_list a first pass's dispatch starts.
+struct RaycastPush {
+  uint tile_base;
+};
+
 struct Counters {
   uint samples;      // samples taken this pass (summed per subgroup)
   uint dropped;      // requests that found no free hash slot within MAX_PROBES
@@ -134,6 +143,7 @@ static_assert(offsetof(FrameUniforms, image) == 9 * 16);
 static_assert(sizeof(RayState) == 48);
 static_assert(offsetof(RayState, k) == 16 && offsetof(RayState, samples) == 32);
 static_assert(sizeof(Counters) == 16);
+static_assert(sizeof(RaycastPush) == 4);
 }  // namespace gridleap::gpu
 #endif
 #undef GLP_CONST

@@ -26,6 +26,8 @@ layout(std430, binding = BIND_COUNTERS) coherent buffer CountersBlock { Counters
 layout(std430, binding = BIND_CELLS) readonly buffer Cells { uint cell_bits[]; };
 layout(std430, binding = BIND_RAY_LIST) buffer RayList { uint ray_list[]; };
 layout(std430, binding = BIND_TILE_RANGE) readonly buffer TileRange { vec2 tile_range[]; };
+layout(std430, binding = BIND_TILE_LIST) readonly buffer TileList { uint tile_list[]; };
+layout(push_constant) uniform PushBlock { RaycastPush pc; };
 
 // The pool as a 3D image atlas: hardware trilinear filtering (texel centres at +0.5).
 float sample_brick(uint slot, vec3 slot_base, vec3 p) {

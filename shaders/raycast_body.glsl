@@ -108,11 +108,15 @@ void main() {
   // unfinished, from its list (one invocation each, dispatched 1D): finished rays keep their
   // colour in out_color, and a pass that resumes a few rays costs a few rays.
   uvec2 pix = gl_GlobalInvocationID.xy;
-  if (gl_WorkGroupSize.x == 8u && gl_WorkGroupSize.y == 8u) {
-    // Each run of 8 invocations (a SIMD row on CPU drivers, a quarter warp on GPUs) takes a 4x2
-    // block of pixels instead of a row of 8: closer rays, fewer iterations where lanes wait.
+  if ((fflags & FRAME_FRESH) != 0u && gl_WorkGroupSize.x == RAY_TILE && gl_WorkGroupSize.y == RAY_TILE) {
+    // A first pass runs one workgroup per tile of its list (1D): those whose rays may meet
+    // something, or (FRAME_EMPTY) the others. Each run of 8 invocations (a SIMD row on CPU
+    // drivers, a quarter warp on GPUs) takes a 4x2 block of pixels instead of a row of 8:
+    // closer rays, fewer iterations where lanes wait.
+    uint t = tile_list[pc.tile_base + gl_WorkGroupID.x];
+    uvec2 tile = uvec2(t & 0xFFFFu, t >> 16u);
     uint li = gl_LocalInvocationIndex, sg = li >> 3u, ln = li & 7u;
-    pix = gl_WorkGroupID.xy * 8u + uvec2((sg & 1u) * 4u + (ln & 3u), (sg >> 1u) * 2u + (ln >> 2u));
+    pix = tile * RAY_TILE + uvec2((sg & 1u) * 4u + (ln & 3u), (sg >> 1u) * 2u + (ln >> 2u));
   }
   bool live = pix.x < W && pix.y < H;
   if ((fflags & FRAME_FRESH) == 0u) {
@@ -173,7 +177,7 @@ void main() {
         // Outside its tile's range a ray meets only empty bricks and cells (the host projected
         // everything else, render/ray_bounds.h): it starts at the first sample past the range's
         // start and ends at its end, as if it had leapt there.
-        vec2 tr = tile_range[(pix.y / RAY_TILE) * fr.list.w + pix.x / RAY_TILE];
+        vec2 tr = (fflags & FRAME_EMPTY) != 0u ? vec2(3.0e38, -3.0e38) : tile_range[(pix.y / RAY_TILE) * fr.list.w + pix.x / RAY_TILE];
         float lo = max(tr.x, t0), hi = min(tr.y, t1);
         bool any = t0 + 0.5 * Delta < t1;
         if (lo < hi) {
@@ -204,6 +208,7 @@ void main() {
       ivec3 fbks = ivec3(0);
       uint fws = 0u;
       float ftend = 0.0;
+      if ((fflags & FRAME_EMPTY) == 0u) {
       do {
         if (pend) {
           pend = false;
@@ -400,6 +405,7 @@ void main() {
         } while (t0 + (float(k) + 0.5) * Delta < min(tend, t1));
       }
       } while (pend);
+      }
       if (acc.a >= ert) flags |= RAY_SATURATED;
       taken = nsamp - st.samples;
     }

@@ -33,6 +33,8 @@ layout(std430, binding = BIND_COUNTERS) coherent buffer CountersBlock { Counters
 layout(std430, binding = BIND_CELLS) readonly buffer Cells { uint cell_bits[]; };
 layout(std430, binding = BIND_RAY_LIST) buffer RayList { uint ray_list[]; };
 layout(std430, binding = BIND_TILE_RANGE) readonly buffer TileRange { vec2 tile_range[]; };
+layout(std430, binding = BIND_TILE_LIST) readonly buffer TileList { uint tile_list[]; };
+layout(push_constant) uniform PushBlock { RaycastPush pc; };
 
 vec4 bytes4(uint w) { return vec4(uvec4(w, w >> 8u, w >> 16u, w >> 24u) & 0xFFu) * (1.0 / 255.0); }
 vec4 halves4(uvec2 w) { return vec4(uvec4(w.x, w.x >> 16u, w.y, w.y >> 16u) & 0xFFFFu) * (1.0 / 65535.0); }

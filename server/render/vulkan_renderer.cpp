@@ -18,6 +18,7 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 #include <unordered_map>
@@ -237,6 +238,8 @@ class VulkanRenderer final : public FrameRenderer {
   void write_tile_ranges(int rw, int rh);
   uint32_t frame_flags() const;
   VkPipeline pipeline_for(uint32_t flags);
+  // The pipeline if it is compiled, else null and its compilation started in the background.
+  VkPipeline pipeline_if_ready(uint32_t flags);
   uint32_t* pages() const { return pages_.as<uint32_t>(); }
 
   std::shared_ptr<BrickSource> src_;
@@ -257,13 +260,18 @@ class VulkanRenderer final : public FrameRenderer {
   vk::USampler sampler_;
   vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, staging_, ray_list_;
   vk::Buffer tile_range_;       // per RAY_TILE tile of the raster, where its rays may meet anything (ray_bounds.h)
+  vk::Buffer tile_list_;        // a first pass's tiles: those with a range, then the others
+  uint32_t tiles_live_ = 0, tiles_empty_ = 0;  // counts of the two parts of tile_list_
   bool ray_bounds_ = true;      // GRIDLEAP_VK_RAY_BOUNDS=0: every tile's range is everything (benchmarks)
   size_t staging_slots_ = 0;
   vk::UShaderModule shader_;
   vk::UDescriptorSetLayout dsl_;
   vk::UPipelineLayout playout_;
   std::map<uint32_t, vk::UPipeline> pipelines_;  // by FRAME_* flags (pipeline_for)
-  std::mutex pipe_mu_;                            // guards pipelines_
+  std::mutex pipe_mu_;                            // guards pipelines_, compiling_, background_
+  std::set<uint32_t> compiling_;                  // flags being compiled (pipeline_for)
+  std::condition_variable pipe_cv_;               // a compilation finished
+  std::vector<std::future<void>> background_;     // those compilations (waited for at destruction)
   vk::UDescriptorPool dpool_;
   VkDescriptorSet dset_ = VK_NULL_HANDLE;
 
@@ -478,11 +486,22 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   usual.get();
   check_validation("initialisation");
   // The passes after a frame's first resume their rays: that variant compiles in the background.
-  resume_pipeline_ = std::async(std::launch::async, [this] { pipeline_for(gpu::FRAME_GREEDY); });
+  // So do, after it, the usual first pass's variant for tiles whose rays meet nothing; one
+  // compilation at a time, so that the first image does not wait for the CPU.
+  resume_pipeline_ = std::async(std::launch::async, [this] {
+    pipeline_for(gpu::FRAME_GREEDY);
+    pipeline_for(gpu::FRAME_GREEDY | gpu::FRAME_FRESH | gpu::FRAME_EMPTY);
+  });
 }
 
 VulkanRenderer::~VulkanRenderer() {
   if (resume_pipeline_.valid()) resume_pipeline_.wait();
+  std::vector<std::future<void>> background;
+  {
+    std::lock_guard<std::mutex> lk(pipe_mu_);
+    background.swap(background_);
+  }
+  for (auto& f : background) f.wait();
   stop_classifier();
   vkDeviceWaitIdle(ctx_.device());
 }
@@ -544,6 +563,9 @@ void VulkanRenderer::create_pipeline() {
   VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
   pli.setLayoutCount = 1;
   pli.pSetLayouts = &dsl;
+  VkPushConstantRange pcr{VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(gpu::RaycastPush)};
+  pli.pushConstantRangeCount = 1;
+  pli.pPushConstantRanges = &pcr;
   VkPipelineLayout pl = VK_NULL_HANDLE;
   GL_VK(vkCreatePipelineLayout(dev, &pli, nullptr, &pl));
   playout_ = vk::UPipelineLayout(dev, pl);
@@ -571,9 +593,17 @@ void VulkanRenderer::create_pipeline() {
 // execute both sides of a divergent branch with lanes masked off; the shading gradient alone,
 // run masked for every sample of an unshaded frame, cost 2.5x (docs/bench/render.md).
 VkPipeline VulkanRenderer::pipeline_for(uint32_t flags) {
-  std::lock_guard<std::mutex> lk(pipe_mu_);  // the background compile of the constructor
-  auto it = pipelines_.find(flags);
-  if (it != pipelines_.end()) return it->second.get();
+  {
+    std::unique_lock<std::mutex> lk(pipe_mu_);
+    for (;;) {
+      auto it = pipelines_.find(flags);
+      if (it != pipelines_.end()) return it->second.get();
+      if (compiling_.insert(flags).second) break;
+      pipe_cv_.wait(lk);  // another thread compiles it
+    }
+  }
+  // Compiled outside the lock, so that variants compile side by side (the background ones of
+  // the constructor and pipeline_if_ready) and a caller of a compiled one never waits.
   uint32_t spec[6] = {wg_x_, wg_y_, uint32_t(vf_.bytes), flags, uint32_t(layout_.levels()), uint32_t(b_)};
   VkSpecializationMapEntry entries[6] = {{0, 0, 4}, {1, 4, 4}, {2, 8, 4}, {3, 12, 4}, {4, 16, 4}, {5, 20, 4}};
   VkSpecializationInfo si{6u, entries, sizeof(spec), spec};
@@ -585,8 +615,26 @@ VkPipeline VulkanRenderer::pipeline_for(uint32_t flags) {
   cpi.stage.pSpecializationInfo = &si;
   cpi.layout = playout_.get();
   VkPipeline pipe = VK_NULL_HANDLE;
-  GL_VK(vkCreateComputePipelines(ctx_.device(), VK_NULL_HANDLE, 1, &cpi, nullptr, &pipe));
-  return pipelines_.emplace(flags, vk::UPipeline(ctx_.device(), pipe)).first->second.get();
+  VkResult r = vkCreateComputePipelines(ctx_.device(), VK_NULL_HANDLE, 1, &cpi, nullptr, &pipe);
+  std::lock_guard<std::mutex> lk(pipe_mu_);
+  if (r < 0) {
+    compiling_.erase(flags);
+    pipe_cv_.notify_all();
+    vk::throw_vk("vkCreateComputePipelines", r);
+  }
+  vk::UPipeline owned(ctx_.device(), pipe);
+  compiling_.erase(flags);
+  pipe_cv_.notify_all();
+  return pipelines_.emplace(flags, std::move(owned)).first->second.get();
+}
+
+VkPipeline VulkanRenderer::pipeline_if_ready(uint32_t flags) {
+  std::lock_guard<std::mutex> lk(pipe_mu_);
+  auto it = pipelines_.find(flags);
+  if (it != pipelines_.end()) return it->second.get();
+  if (!compiling_.count(flags))
+    background_.push_back(std::async(std::launch::async, [this, flags] { pipeline_for(flags); }));
+  return VK_NULL_HANDLE;
 }
 
 void VulkanRenderer::resize_outputs(int w, int h) {
@@ -603,6 +651,7 @@ void VulkanRenderer::resize_outputs(int w, int h) {
   ray_list_ = vk::Buffer(ctx_, 2 * n * 4, storage, false);
   uint64_t tiles = uint64_t((w + gpu::RAY_TILE - 1) / gpu::RAY_TILE) * uint64_t((h + gpu::RAY_TILE - 1) / gpu::RAY_TILE);
   tile_range_ = vk::Buffer(ctx_, tiles * 8, storage, true);
+  tile_list_ = vk::Buffer(ctx_, tiles * 4, storage, true);
   out_w_ = w;
   out_h_ = h;
   update_descriptors();
@@ -623,6 +672,7 @@ void VulkanRenderer::update_descriptors() {
   set_buf(BIND_CELLS, cells_);
   set_buf(BIND_RAY_LIST, ray_list_);
   set_buf(BIND_TILE_RANGE, tile_range_);
+  set_buf(BIND_TILE_LIST, tile_list_);
   if (buffer_pool_) set_buf(BIND_POOL_BUFFER, pool_buf_);
   VkDescriptorImageInfo ii{sampler_.get(), atlas_.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
   std::vector<VkWriteDescriptorSet> writes;
@@ -986,6 +1036,7 @@ void VulkanRenderer::write_uniforms(int rw, int rh) {
 // Before a frame's first pass (and its preview's): from the page table and cell bits the pass
 // will read, each tile's range of t where its rays may meet something visible.
 void VulkanRenderer::write_tile_ranges(int rw, int rh) {
+  tiles_live_ = tiles_empty_ = 0;
   RayCamera rc = ray_camera(cam_, rw, rh, double(p_.width) / p_.height);
   TileBounds tb(rc, int(gpu::RAY_TILE));
   VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
@@ -1030,6 +1081,18 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
   // A step to spare either side for the float arithmetic of the shader's sample positions.
   std::vector<float> r = tb.ranges(p_.step * geo.delta);
   std::memcpy(tile_range_.mapped(), r.data(), r.size() * sizeof(float));
+  // Tiles whose rays meet something first, the others after: each part gets its dispatch.
+  uint32_t* list = tile_list_.as<uint32_t>();
+  uint32_t n = 0;
+  for (int pass = 0; pass < 2; ++pass)
+    for (int y = 0; y < tb.tiles_y(); ++y)
+      for (int x = 0; x < tb.tiles_x(); ++x) {
+        size_t i = size_t(y) * size_t(tb.tiles_x()) + size_t(x);
+        bool live = r[2 * i] <= r[2 * i + 1];
+        if (live == (pass == 0)) list[n++] = uint32_t(x) | (uint32_t(y) << 16);
+        if (pass == 0 && live) ++tiles_live_;
+      }
+  tiles_empty_ = n - tiles_live_;
 }
 
 bool VulkanRenderer::pass(PassStats* stats) {
@@ -1062,7 +1125,6 @@ bool VulkanRenderer::pass(PassStats* stats) {
     rw = (p_.width + p_.preview - 1) / p_.preview;
     rh = (p_.height + p_.preview - 1) / p_.preview;
   }
-  write_uniforms(rw, rh);
   uint32_t flags = frame_flags();
   bool fresh = (flags & gpu::FRAME_FRESH) != 0;
   if (fresh) {
@@ -1070,8 +1132,15 @@ bool VulkanRenderer::pass(PassStats* stats) {
     write_tile_ranges(rw, rh);
     ps.bounds_ms = ms_since(t_b);
   }
+  write_uniforms(rw, rh);
   VkPipeline pipe = pipeline_for(flags);
   uint32_t wg = wg_x_ * wg_y_;
+  // A first pass runs its tiles from tile_list: those whose rays meet something with the
+  // march, the others with a variant that has none (until that variant is compiled, the march
+  // takes them too: their rays stop at once).
+  bool by_tiles = fresh && wg_x_ == gpu::RAY_TILE && wg_y_ == gpu::RAY_TILE;
+  VkPipeline pipe_empty = by_tiles && tiles_empty_ > 0 ? pipeline_if_ready(flags | gpu::FRAME_EMPTY) : VK_NULL_HANDLE;
+  uint32_t live_tiles = pipe_empty ? tiles_live_ : tiles_live_ + tiles_empty_;
 
   auto t_ray = Clock::now();
   ctx_.run_once([&](VkCommandBuffer cb) {
@@ -1082,7 +1151,17 @@ bool VulkanRenderer::pass(PassStats* stats) {
                        VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT);
     vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
     vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_.get(), 0, 1, &dset_, 0, nullptr);
-    if (fresh)
+    gpu::RaycastPush push{0};
+    vkCmdPushConstants(cb, playout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+    if (by_tiles) {
+      if (live_tiles > 0) vkCmdDispatch(cb, live_tiles, 1, 1);
+      if (pipe_empty) {
+        vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe_empty);
+        push.tile_base = tiles_live_;
+        vkCmdPushConstants(cb, playout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+        vkCmdDispatch(cb, tiles_empty_, 1, 1);
+      }
+    } else if (fresh)
       vkCmdDispatch(cb, (uint32_t(rw) + wg_x_ - 1) / wg_x_, (uint32_t(rh) + wg_y_ - 1) / wg_y_, 1);
     else if (listed_ > 0)
       vkCmdDispatch(cb, (listed_ + wg - 1) / wg, 1, 1);
