@@ -28,7 +28,7 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 #define BIND_POOL 7       // sampler3D: the brick atlas
 #define BIND_SLOT_USE 8   // buffer uint slot_use[]: last pass mark per pool slot
 #define BIND_COUNTERS 9   // buffer Counters
-#define BIND_POOL_BUFFER 10  // buffer uint pool_words[]: the brick pool as a buffer (other mode)
+#define BIND_POOL_BUFFER 10  // usamplerBuffer: the brick pool as 2x2-corner records (CPU devices; the other mode)
 #define BIND_CELLS 11     // buffer uint cells[]: per pool slot, CELL_BITS per CELL^3 cell: its empty radius (below)
 #define BIND_RAY_LIST 12  // buffer uint ray_list[2 * W * H]: two halves, the rays a pass left unfinished (x | y << 16)
 #define BIND_TILE_RANGE 13  // buffer vec2 tile_range[]: per RAY_TILE^2 pixel tile, where its rays may meet anything visible (render/ray_bounds.h)

@@ -1,5 +1,5 @@
 #version 460
-// The ray-guided raycast of one pass, reading the brick pool from a storage buffer (design reference Algorithm 1, rendering model sections
+// The ray-guided raycast of one pass, reading the brick pool from a texel buffer (design reference Algorithm 1, rendering model sections
 // 4 and 5): one invocation per pixel, resuming where its ray first lacked data last pass.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_basic : require
@@ -22,10 +22,9 @@ layout(std430, binding = BIND_LAYERS) writeonly buffer LayersOut { vec4 out_laye
 layout(std140, binding = BIND_TF) uniform TfBlock { uvec4 tf[TF_ENTRIES]; };
 // The pool as slots of S^3 records, x fastest: record v holds the 2x2 corners (dx fastest, then
 // dy) of voxel v in its z slice (host: expand_corners), so a trilinear sample is two loads, at
-// v and v + S^2. Views of the binding by record size: 4 bytes (uint8), 8 (uint16), 16 (float).
-layout(std430, binding = BIND_POOL_BUFFER) readonly buffer PoolRec1 { uint pool_rec1[]; };
-layout(std430, binding = BIND_POOL_BUFFER) readonly buffer PoolRec2 { uvec2 pool_rec2[]; };
-layout(std430, binding = BIND_POOL_BUFFER) readonly buffer PoolRec4 { uvec4 pool_rec4[]; };
+// v and v + S^2. A record is one texel: R32 (uint8 values), RG32 (uint16), RGBA32 (float); CPU
+// drivers fetch texels in straight-line code, and allow 4x the bytes of a storage buffer.
+layout(binding = BIND_POOL_BUFFER) uniform usamplerBuffer pool_tex;
 // Bytes per voxel value: 1 (uint8), 2 (uint16, int16 shifted), 4 (float32).
 layout(constant_id = 2) const uint VOXEL_BYTES = 1u;
 layout(std430, binding = BIND_SLOT_USE) coherent buffer SlotUse { uint slot_use[]; };
@@ -50,11 +49,11 @@ float sample_brick(uint slot, vec3 slot_base, vec3 p) {
   vec4 z0, z1;  // (c000, c100, c010, c110) and the same at z + 1
   const uint sz = S * S;
   if (VOXEL_BYTES == 1u) {
-    z0 = bytes4(pool_rec1[v]); z1 = bytes4(pool_rec1[v + sz]);
+    z0 = bytes4(texelFetch(pool_tex, int(v)).x); z1 = bytes4(texelFetch(pool_tex, int(v + sz)).x);
   } else if (VOXEL_BYTES == 2u) {
-    z0 = halves4(pool_rec2[v]); z1 = halves4(pool_rec2[v + sz]);
+    z0 = halves4(texelFetch(pool_tex, int(v)).xy); z1 = halves4(texelFetch(pool_tex, int(v + sz)).xy);
   } else {
-    z0 = uintBitsToFloat(pool_rec4[v]); z1 = uintBitsToFloat(pool_rec4[v + sz]);
+    z0 = uintBitsToFloat(texelFetch(pool_tex, int(v))); z1 = uintBitsToFloat(texelFetch(pool_tex, int(v + sz)));
   }
   vec4 c = mix(z0, z1, f.z);
   vec2 cy = mix(c.xy, c.zw, f.y);

@@ -53,6 +53,7 @@ using UBuffer = DeviceHandle<VkBuffer, vkDestroyBuffer>;
 using UImage = DeviceHandle<VkImage, vkDestroyImage>;
 using UImageView = DeviceHandle<VkImageView, vkDestroyImageView>;
 using USampler = DeviceHandle<VkSampler, vkDestroySampler>;
+using UBufferView = DeviceHandle<VkBufferView, vkDestroyBufferView>;
 using UMemory = DeviceHandle<VkDeviceMemory, vkFreeMemory>;
 using UShaderModule = DeviceHandle<VkShaderModule, vkDestroyShaderModule>;
 using UPipeline = DeviceHandle<VkPipeline, vkDestroyPipeline>;

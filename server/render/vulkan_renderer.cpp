@@ -254,9 +254,10 @@ class VulkanRenderer final : public FrameRenderer {
   uint32_t wg_x_ = 8, wg_y_ = 8;
 
   vk::Context ctx_;
-  bool buffer_pool_ = false;  // pool in a storage buffer (manual trilinear) instead of the atlas
+  bool buffer_pool_ = false;  // pool in a texel buffer of corner records (manual trilinear) instead of the atlas
   vk::Image3D atlas_;
   vk::Buffer pool_buf_;
+  vk::UBufferView pool_view_;  // its records as texels (rec_format in the constructor)
   vk::USampler sampler_;
   vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, staging_, ray_list_;
   vk::Buffer tile_range_;       // per RAY_TILE tile of the raster, where its rays may meet anything (ray_bounds.h)
@@ -364,17 +365,25 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   // The atlas: as cubic as the device's 3D image limit allows, holding pool_mb of slots.
   const auto& lim = ctx_.props().limits;
   // CPU drivers filter textures in software, several times slower than reading a buffer
-  // (docs/bench/render.md): there the pool is a storage buffer when it fits one binding. Its
-  // slots hold 2x2-corner records (expand_corners), so the same pool_mb holds 4x fewer bricks.
+  // (docs/bench/render.md): there the pool is a uniform texel buffer when it fits the device's
+  // texel limit (128 M texels on lavapipe: 512 MiB of uint8 records, against 128 MiB for a storage
+  // buffer, and as fast). Its slots hold 2x2-corner records (expand_corners), one texel each, so
+  // the same pool_mb holds 4x fewer bricks.
+  const VkFormat rec_format =
+      vf_.bytes == 1 ? VK_FORMAT_R32_UINT : vf_.bytes == 2 ? VK_FORMAT_R32G32_UINT : VK_FORMAT_R32G32B32A32_UINT;
+  VkFormatProperties rfp;
+  vkGetPhysicalDeviceFormatProperties(ctx_.physical(), rec_format, &rfp);
   uint64_t want_buffer = std::max<uint64_t>(1, (cfg.pool_mb << 20) / (4 * slot_bytes_));
-  bool fits_buffer = want_buffer * 4 * slot_bytes_ <= lim.maxStorageBufferRange;
+  bool fits_buffer = want_buffer * slot_voxels_ <= lim.maxTexelBufferElements &&
+                     (rfp.bufferFeatures & VK_FORMAT_FEATURE_UNIFORM_TEXEL_BUFFER_BIT) != 0;
   buffer_pool_ = ctx_.props().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU && fits_buffer;
   if (const char* m = std::getenv("GRIDLEAP_VK_POOL"); m && *m) {
     std::string mode(m);
     if (mode == "buffer") {
       if (!fits_buffer)
         throw UsageError("GRIDLEAP_VK_POOL=buffer: --pool-mb " + std::to_string(cfg.pool_mb) +
-                         " exceeds the device's storage buffer range");
+                         " exceeds the device's texel buffer limit (" + std::to_string(lim.maxTexelBufferElements) +
+                         " texels)");
       buffer_pool_ = true;
     } else if (mode == "image") {
       buffer_pool_ = false;
@@ -401,11 +410,19 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
     throw Error("vulkan: page table of " + std::to_string(layout_.total()) + " bricks exceeds the device's " +
                 std::to_string(lim.maxStorageBufferRange) + "-byte storage buffers; use a larger --brick");
 
-  if (buffer_pool_)
-    pool_buf_ = vk::Buffer(ctx_, slots * dev_slot_bytes_, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
-                           false);
-  else
+  if (buffer_pool_) {
+    pool_buf_ = vk::Buffer(ctx_, slots * dev_slot_bytes_,
+                           VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, false);
+    VkBufferViewCreateInfo bvi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
+    bvi.buffer = pool_buf_.get();
+    bvi.format = rec_format;
+    bvi.range = VK_WHOLE_SIZE;
+    VkBufferView bv = VK_NULL_HANDLE;
+    GL_VK(vkCreateBufferView(ctx_.device(), &bvi, nullptr, &bv));
+    pool_view_ = vk::UBufferView(ctx_.device(), bv);
+  } else {
     atlas_ = vk::Image3D(ctx_, vf_.format, px_ * S_, py_ * S_, pz_ * S_);
+  }
   pool_ = BrickPool(uint32_t(slots));
   slot_range_.assign(slots, {0, 0});
   GL_CHECK(b_ % int(gpu::CELL) == 0);
@@ -514,6 +531,7 @@ static VkDescriptorType binding_type(uint32_t b) {
     case BIND_FRAME:
     case BIND_TF: return VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER;
     case BIND_POOL: return VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
+    case BIND_POOL_BUFFER: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
     default: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
   }
 }
@@ -571,12 +589,13 @@ void VulkanRenderer::create_pipeline() {
   playout_ = vk::UPipelineLayout(dev, pl);
 
 
-  VkDescriptorPoolSize sizes[3] = {{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 2},
+  VkDescriptorPoolSize sizes[4] = {{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 2},
                                    {VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1},
-                                   {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, BINDING_COUNT}};
+                                   {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, BINDING_COUNT},
+                                   {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, 1}};
   VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
   dpi.maxSets = 1;
-  dpi.poolSizeCount = 3;
+  dpi.poolSizeCount = 4;
   dpi.pPoolSizes = sizes;
   VkDescriptorPool dp = VK_NULL_HANDLE;
   GL_VK(vkCreateDescriptorPool(dev, &dpi, nullptr, &dp));
@@ -673,8 +692,8 @@ void VulkanRenderer::update_descriptors() {
   set_buf(BIND_RAY_LIST, ray_list_);
   set_buf(BIND_TILE_RANGE, tile_range_);
   set_buf(BIND_TILE_LIST, tile_list_);
-  if (buffer_pool_) set_buf(BIND_POOL_BUFFER, pool_buf_);
   VkDescriptorImageInfo ii{sampler_.get(), atlas_.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
+  VkBufferView pv = pool_view_.get();
   std::vector<VkWriteDescriptorSet> writes;
   for (uint32_t b = 0; b < BINDING_COUNT; ++b) {
     if (b == (buffer_pool_ ? BIND_POOL : BIND_POOL_BUFFER)) continue;
@@ -684,6 +703,7 @@ void VulkanRenderer::update_descriptors() {
     w.descriptorCount = 1;
     w.descriptorType = binding_type(b);
     if (b == BIND_POOL) w.pImageInfo = &ii;
+    else if (b == BIND_POOL_BUFFER) w.pTexelBufferView = &pv;
     else w.pBufferInfo = &bi[b];
     writes.push_back(w);
   }
