@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <condition_variable>
 #include <mutex>
 #include <thread>
@@ -166,6 +167,52 @@ TEST(VulkanFrame, DebugViewsAndLayers) {
     for (int x = 0; x < p.width; ++x)
       if (l.last.px(x, y)[3] == 1.0f) ++coloured;
   EXPECT_GT(coloured, p.width * p.height / 10);
+}
+
+// The rays' tile ranges (render/ray_bounds.h) and the tiles run without a march skip only what
+// rays would have leapt: images and layers equal those of a renderer with neither
+// (GRIDLEAP_VK_RAY_BOUNDS=0), cold and warm, perspective and orthographic, shaded or not,
+// adaptive or full resolution, and once the variants without a march have compiled.
+TEST(VulkanFrame, RayRangesChangeNothing) {
+  auto src = std::make_shared<MemorySource>(Dims3{56, 44, 40}, std::array<double, 3>{1, 1, 1.25}, blobs, true, 16);
+  ASSERT_EQ(setenv("GRIDLEAP_VK_RAY_BOUNDS", "0", 1), 0);
+  auto plain = make_vulkan_renderer(src, vcfg(16));
+  ASSERT_EQ(unsetenv("GRIDLEAP_VK_RAY_BOUNDS"), 0);
+  auto bounded = make_vulkan_renderer(src, vcfg(16));
+  Camera near = persp(), far = persp(), orth = persp();
+  far.eye = {2.6, 1.2, -2.4};
+  orth.projection = Projection::Orthographic;
+  orth.height = 1.1;
+  int frames = 0;
+  for (int round = 0; round < 2; ++round) {
+    for (const Camera& cam : {near, far, orth})
+      for (bool shading : {false, true})
+        for (bool full_res : {true, false}) {
+          FrameParams p = small();
+          p.width = 72;  // not a multiple of the 8-pixel tiles
+          p.height = 44;
+          p.shading = shading;
+          p.full_res = full_res;
+          p.pixel_error = 3;
+          Converged a = run_frame(*plain, cam, test_tf(), p);
+          std::vector<float> a_depth = plain->depth_layer(), a_cls = plain->class_layer();
+          Converged b = run_frame(*bounded, cam, test_tf(), p);
+          ASSERT_TRUE(a.converged && b.converged);
+          ++frames;
+          std::string what = "round " + std::to_string(round) + " shading " + std::to_string(shading) + " full_res " +
+                             std::to_string(full_res) + " ortho " +
+                             std::to_string(cam.projection == Projection::Orthographic);
+          EXPECT_EQ(a.first.rgba, b.first.rgba) << what << ": first pass";
+          EXPECT_EQ(a.last.rgba, b.last.rgba) << what;
+          EXPECT_EQ(a_depth, bounded->depth_layer()) << what;
+          EXPECT_EQ(a_cls, bounded->class_layer()) << what;
+          EXPECT_EQ(a.total.samples, b.total.samples) << what;
+        }
+    // The variants without a march compile in the background meanwhile (until then the march
+    // runs every tile): the second round runs them.
+    std::this_thread::sleep_for(std::chrono::seconds(2));
+  }
+  EXPECT_EQ(frames, 24);
 }
 
 TEST(VulkanFrame, StatsCountSamplesAndBricks) {
