@@ -236,6 +236,8 @@ class VulkanRenderer final : public FrameRenderer {
   size_t raster_index(size_t i) const;
   void write_uniforms(int rw, int rh);
   void write_tile_ranges(int rw, int rh);
+  // FrameUniforms.params.z: the LOD factor f / s0 (perspective) or the level (orthographic).
+  double lod_param() const;
   uint32_t frame_flags() const;
   VkPipeline pipeline_for(uint32_t flags);
   // The pipeline if it is compiled, else null and its compilation started in the background.
@@ -1018,20 +1020,24 @@ uint32_t VulkanRenderer::frame_flags() const {
   return flags;
 }
 
+double VulkanRenderer::lod_param() const {
+  VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
+  if (cam_.projection == Projection::Orthographic)
+    return std::floor(std::log2(cam_.height * p_.pixel_error / (p_.height * geo.delta)));
+  return 2.0 * std::tan(cam_.fov_y * M_PI / 360.0) * p_.pixel_error / p_.height / geo.delta;
+}
+
 void VulkanRenderer::write_uniforms(int rw, int rh) {
   gpu::FrameUniforms u{};
   CameraFrame cf = camera_frame(cam_);
   VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
-  bool ortho = cam_.projection == Projection::Orthographic;
   double tan_half = std::tan(cam_.fov_y * M_PI / 360.0);
   u.eye = {float(cam_.eye.x), float(cam_.eye.y), float(cam_.eye.z), 0};
   u.fwd = {float(cf.f.x), float(cf.f.y), float(cf.f.z), float(tan_half)};
   u.right = {float(cf.r.x), float(cf.r.y), float(cf.r.z), float(double(p_.width) / p_.height)};
   u.up = {float(cf.u.x), float(cf.u.y), float(cf.u.z), float(cam_.height)};
   u.half_size = {float(geo.half.x), float(geo.half.y), float(geo.half.z), float(geo.delta)};
-  double lodf = ortho ? std::floor(std::log2(cam_.height * p_.pixel_error / (p_.height * geo.delta)))
-                      : 2.0 * tan_half * p_.pixel_error / p_.height / geo.delta;
-  u.params = {float(p_.step), float(p_.ert), float(lodf), 0};
+  u.params = {float(p_.step), float(p_.ert), float(lod_param()), 0};
   auto r = cls_.tf.effective_range(info_.value_range);
   double span = r[1] - r[0];
   double vs = span != 0 ? vf_.scale / span : 0.0, vo = span != 0 ? (vf_.offset - r[0]) / span : 0.0;
@@ -1072,18 +1078,15 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
     // rounding: a sample near a boundary may take either level).
     int nl = layout_.levels();
     sc.level_t.assign(size_t(nl), {1.0, 0.0});
-    bool ortho = cam_.projection == Projection::Orthographic;
+    double lp = lod_param();
     if (p_.full_res) {
       sc.level_t[0] = {0.0, inf};
-    } else if (ortho) {
-      double lodf = std::floor(std::log2(cam_.height * p_.pixel_error / (p_.height * geo.delta)));
-      int L = int(std::clamp(lodf, 0.0, double(nl - 1)));
-      sc.level_t[size_t(L)] = {0.0, inf};
+    } else if (cam_.projection == Projection::Orthographic) {
+      sc.level_t[size_t(std::clamp(lp, 0.0, double(nl - 1)))] = {0.0, inf};
     } else {
-      double f = 2.0 * std::tan(cam_.fov_y * M_PI / 360.0) * p_.pixel_error / p_.height / geo.delta;
       for (int L = 0; L < nl; ++L) {
-        double a = L == 0 ? 0.0 : std::ldexp(1.0, L) / f * (1 - 1e-3);
-        double z = L == nl - 1 ? inf : std::ldexp(1.0, L + 1) / f * (1 + 1e-3);
+        double a = L == 0 ? 0.0 : std::ldexp(1.0, L) / lp * (1 - 1e-3);
+        double z = L == nl - 1 ? inf : std::ldexp(1.0, L + 1) / lp * (1 + 1e-3);
         sc.level_t[size_t(L)] = {a, z};
       }
     }
@@ -1104,13 +1107,13 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
   // Tiles whose rays meet something first, the others after: each part gets its dispatch.
   uint32_t* list = tile_list_.as<uint32_t>();
   uint32_t n = 0;
-  for (int pass = 0; pass < 2; ++pass)
+  for (int part = 0; part < 2; ++part)
     for (int y = 0; y < tb.tiles_y(); ++y)
       for (int x = 0; x < tb.tiles_x(); ++x) {
         size_t i = size_t(y) * size_t(tb.tiles_x()) + size_t(x);
         bool live = r[2 * i] <= r[2 * i + 1];
-        if (live == (pass == 0)) list[n++] = uint32_t(x) | (uint32_t(y) << 16);
-        if (pass == 0 && live) ++tiles_live_;
+        if (live == (part == 0)) list[n++] = uint32_t(x) | (uint32_t(y) << 16);
+        if (part == 0 && live) ++tiles_live_;
       }
   tiles_empty_ = n - tiles_live_;
 }
