@@ -208,6 +208,7 @@ void main() {
       ivec3 fbks = ivec3(0);
       uint fws = 0u;
       float ftend = 0.0;
+      // The march, compiled out of the variant for tiles whose rays meet nothing (FRAME_EMPTY).
       if ((fflags & FRAME_EMPTY) == 0u) {
       do {
         if (pend) {
