@@ -120,7 +120,8 @@ struct RayState {
   float depth;     // where A first reached 0.5 (valid with RAY_HAS_DEPTH)
   float lod_sum;   // sum of levels sampled so far
   uint samples;    // samples taken so far
-  uint pad0, pad1, pad2;
+  float t_end;     // where the ray ends: its box exit, or earlier its tile's range end (first pass)
+  uint pad1, pad2;
 };
 
 // Push constants of the raycast: where in tile_list a first pass's dispatch starts.
@@ -141,7 +142,7 @@ static_assert(sizeof(FrameUniforms) == 12 * 16 + MAX_LEVELS * 32);
 static_assert(offsetof(FrameUniforms, levels) == 12 * 16);
 static_assert(offsetof(FrameUniforms, image) == 9 * 16);
 static_assert(sizeof(RayState) == 48);
-static_assert(offsetof(RayState, k) == 16 && offsetof(RayState, samples) == 32);
+static_assert(offsetof(RayState, k) == 16 && offsetof(RayState, samples) == 32 && offsetof(RayState, t_end) == 36);
 static_assert(sizeof(Counters) == 16);
 static_assert(sizeof(RaycastPush) == 4);
 }  // namespace gridleap::gpu

@@ -76,14 +76,14 @@ RayState load_ray(uint idx) {
   RayState r;
   r.color = uintBitsToFloat(a);
   r.k = b.x; r.flags = b.y; r.depth = uintBitsToFloat(b.z); r.lod_sum = uintBitsToFloat(b.w);
-  r.samples = c.x; r.pad0 = c.y; r.pad1 = c.z; r.pad2 = c.w;
+  r.samples = c.x; r.t_end = uintBitsToFloat(c.y); r.pad1 = c.z; r.pad2 = c.w;
   return r;
 }
 
 void store_ray(uint idx, RayState r) {
   rays4[3u * idx] = floatBitsToUint(r.color);
   rays4[3u * idx + 1u] = uvec4(r.k, r.flags, floatBitsToUint(r.depth), floatBitsToUint(r.lod_sum));
-  rays4[3u * idx + 2u] = uvec4(r.samples, r.pad0, r.pad1, r.pad2);
+  rays4[3u * idx + 2u] = uvec4(r.samples, floatBitsToUint(r.t_end), r.pad1, r.pad2);
 }
 
 // Level for at most pixel_error pixels of error at depth t: floor(log2(f * t / s0)), or the
@@ -134,7 +134,7 @@ void main() {
     RayState st;
     if ((fflags & FRAME_FRESH) != 0u) {
       st.color = vec4(0.0); st.k = 0u; st.flags = 0u; st.depth = 0.0; st.lod_sum = 0.0; st.samples = 0u;
-      st.pad0 = 0u; st.pad1 = 0u; st.pad2 = 0u;
+      st.t_end = 0.0; st.pad1 = 0u; st.pad2 = 0u;
     } else {
       st = load_ray(idx);
     }
@@ -188,6 +188,9 @@ void main() {
           if (any) flags |= RAY_LEAPT;
           t1 = t0;
         }
+        resume.t_end = t1;
+      } else {
+        t1 = min(t1, st.t_end);  // a resumed ray keeps its first pass's end
       }
       uint last_key = 0u;
       // Once a probe sequence of the shared half failed, the table is (nearly) full: this ray
