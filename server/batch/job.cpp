@@ -272,6 +272,9 @@ Job parse_job(const nlohmann::json& j, const std::string& where, const std::stri
     cfg.device = get_or(o, "device", cfg.device);
     job.cache_mb = get_or<uint64_t>(o, "cache_mb", job.cache_mb);
   }
+  // Each Vulkan frame starts cold (below): a 1/8-size preview pass asks for its bricks at a
+  // fraction of a full-size pass's cost (the converged image does not depend on it).
+  p.preview = cfg.engine == Engine::Vulkan ? 8 : 0;
   // The reference renderer converges in one pass whatever it held before; the Vulkan renderer's
   // pass splits depend on what is resident, which can move a half-float result by one ulp.
   job.reuse_renderer = cfg.engine == Engine::Reference;

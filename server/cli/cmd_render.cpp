@@ -23,7 +23,7 @@ struct RenderArgs {
   std::string source, out, camera, tf, size = "512x512", engine = "vulkan", strategy = "greedy";
   std::string background = "0,0,0", stats, debug = "none";
   bool full_res = false, shading = false, validation = false;
-  int brick = 32, max_passes = 1000, device = -1, quality = 90, preview = 0;
+  int brick = 32, max_passes = 1000, device = -1, quality = 90, preview = 8;
   uint64_t pool_mb = 256, cache_mb = 1024;
   uint32_t hash_size = 4096;
   double step = 0.5, ert = 0.99, pixel_error = 1.0;
@@ -173,7 +173,8 @@ gridleap::cli::Register reg("render", 30, [](CLI::App& app, gridleap::cli::Runne
   sub->add_option("--pixel-error", a->pixel_error, "level-of-detail error bound, pixels")
       ->capture_default_str();
   sub->add_flag("--shading", a->shading, "Blinn-Phong head-light shading");
-  sub->add_option("--preview", a->preview, "first pass at 1/N of the size (a fast coarse picture); 0: none")
+  sub->add_option("--preview", a->preview,
+                  "first pass at 1/N of the size: a fast coarse picture whose requests page in the bricks; 0: none")
       ->capture_default_str();
   sub->add_option("--max-passes", a->max_passes, "passes before giving up on convergence")
       ->capture_default_str();
