@@ -45,6 +45,10 @@ struct RendererConfig {
   int device = -1;               // Vulkan physical device index; -1: best (or GRIDLEAP_DEVICE)
   int threads = 0;               // decode / reference worker threads; 0: all cores
   bool validation = false;       // VK_LAYER_KHRONOS_validation; messages fail the frame
+  // How long a frame's first pass waits for the background classification of a new TF (bricks
+  // not yet classified count as missing, so the pass is coarser); < 0: until it has finished,
+  // which makes first passes independent of timing (tests that compare them).
+  int classify_wait_ms = 30;
 };
 
 struct PassStats {

@@ -200,8 +200,6 @@ struct Classify {
   }
 };
 
-// How long a frame's first pass waits for the background classification (see pass()).
-constexpr int kFirstPassClassifyWaitMs = 30;
 
 uint32_t resident_word(uint32_t slot) { return gpu::PT_RESIDENT | slot; }
 uint32_t flag_of(uint32_t w) { return w & gpu::PT_FLAG_MASK; }
@@ -1129,7 +1127,10 @@ bool VulkanRenderer::pass(PassStats* stats) {
     // classified within it): a pass over unclassified bricks treats them all as missing, which
     // makes the first image both slow and coarse. Bounded, so a slow source never blocks it.
     std::unique_lock<std::mutex> lk(cls_mu_);
-    cls_cv_.wait_for(lk, std::chrono::milliseconds(kFirstPassClassifyWaitMs), [&] { return !cls_running_; });
+    if (cfg_.classify_wait_ms < 0)
+      cls_cv_.wait(lk, [&] { return !cls_running_; });
+    else
+      cls_cv_.wait_for(lk, std::chrono::milliseconds(cfg_.classify_wait_ms), [&] { return !cls_running_; });
   }
   apply_classifier_results();
   ps.classify_ms += ms_since(t_cls);

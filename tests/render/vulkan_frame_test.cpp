@@ -87,7 +87,9 @@ int64_t total_bricks(const SourceInfo& info, int b) {
 TEST(VulkanFrame, TfChangeReclassifiesWithoutBlocking) {
   auto mem = std::make_shared<MemorySource>(Dims3{56, 44, 40}, std::array<double, 3>{1, 1, 1}, blobs, true, 16);
   auto src = std::make_shared<GatedSource>(mem);
-  auto r = make_vulkan_renderer(src, vcfg(16));
+  RendererConfig cfg = vcfg(16);
+  cfg.classify_wait_ms = RendererConfig{}.classify_wait_ms;  // bounded, as served: what is tested here
+  auto r = make_vulkan_renderer(src, cfg);
   TransferFunction a = test_tf();
   TransferFunction b = a;
   b.opacity = {{0.0, 0.0}, {0.55, 0.0}, {0.7, 0.4}, {1.0, 0.8}};  // far fewer non-empty bricks

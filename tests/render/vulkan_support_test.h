@@ -247,9 +247,13 @@ inline ImageRGBA reference_render(std::shared_ptr<BrickSource> src, const Camera
 }
 
 // A smooth field with structure at several scales: two blobs and a shell.
-// The Vulkan tests' renderer: validation on (any message fails the frame), a small pool.
+// The Vulkan tests' renderer: validation on (any message fails the frame), a small pool, and
+// first passes that wait for the background classification: with the default bounded wait, a
+// loaded machine (sanitizers, pipelines compiling beside it) leaves more bricks unclassified,
+// and so coarser, in one renderer's first pass than in another's.
 inline RendererConfig vcfg(int brick = 32) {
   RendererConfig c;
+  c.classify_wait_ms = -1;
   c.brick = brick;
   c.validation = true;
   c.pool_mb = 16;
