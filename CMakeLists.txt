@@ -15,6 +15,16 @@ if(GRIDLEAP_SANITIZE)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
+# Under the sanitizers (deploy/test.sh, CI), targets whose code is templates and I/O (Beast,
+# CLI11, JSON, valijson: the net and batch libraries, the CLI, their tests) compile at -O0: their
+# -O1 code generation was over half of a CI build, for no test time worth having. The compute
+# paths (core, store, image, render and their tests) keep the preset's -O1 (docs/status.md, "CI").
+function(gridleap_light_optimise target)
+  if(GRIDLEAP_SANITIZE AND CMAKE_BUILD_TYPE STREQUAL "Debug")
+    target_compile_options(${target} PRIVATE -O0)
+  endif()
+endfunction()
+
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 find_package(glm REQUIRED)

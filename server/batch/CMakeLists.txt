@@ -23,3 +23,4 @@ target_link_libraries(gridleap_batch PUBLIC gridleap_render gridleap_image gridl
 # Frames are EXR files: what links batch (its tests read frames back) gets the OpenEXR headers.
 find_package(OpenEXR REQUIRED)
 target_link_libraries(gridleap_batch INTERFACE OpenEXR::OpenEXR)
+gridleap_light_optimise(gridleap_batch)

@@ -9,3 +9,4 @@ foreach(lib gridleap_store gridleap_image gridleap_render gridleap_batch gridlea
     target_compile_definitions(gridleap PRIVATE HAVE_${up}=1)
   endif()
 endforeach()
+gridleap_light_optimise(gridleap)

@@ -31,3 +31,4 @@ target_compile_definitions(gridleap_net PRIVATE GRIDLEAP_WEB_ROOT="${GRIDLEAP_RO
 target_link_libraries(gridleap_net
   PUBLIC gridleap_render gridleap_image gridleap_store gridleap_core
   PRIVATE Boost::headers Threads::Threads)
+gridleap_light_optimise(gridleap_net)
