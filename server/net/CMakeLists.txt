@@ -26,8 +26,10 @@ add_custom_command(
 
 add_library(gridleap_net STATIC ${NET_SOURCES} ${PROTO_EMBED})
 target_include_directories(gridleap_net PUBLIC ${GRIDLEAP_ROOT}/server)
+# Public: a TU that includes Asio without it (the tests' client) would otherwise instantiate
+# the same Asio templates differently, an ODR violation that -O0 turned into a garbage socket.
 target_compile_definitions(gridleap_net PRIVATE GRIDLEAP_WEB_ROOT="${GRIDLEAP_ROOT}/client/web"
-  BOOST_ASIO_NO_DEPRECATED)
+  PUBLIC BOOST_ASIO_NO_DEPRECATED)
 target_link_libraries(gridleap_net
   PUBLIC gridleap_render gridleap_image gridleap_store gridleap_core
   PRIVATE Boost::headers Threads::Threads)
