@@ -150,6 +150,13 @@ void RenderService::begin(StreamJob& j, bool moving) {
   p.height = std::max(1, int(std::lround(s.height * scale)));
   p.shading = s.options.shading;
   p.max_passes = moving ? s.options.moving_passes : s.options.max_passes;
+  if (j.cold_ && s.options.preview > 1) {
+    // The preview comes on top of the frame's passes: a moving frame still gets its own.
+    p.preview = s.options.preview;
+    p.max_passes += 1;
+  }
+  j.cold_ = false;
+  j.limit_ = p.max_passes;
   j.mode_ = moving ? StreamJob::Mode::Moving : StreamJob::Mode::Still;
   j.passes_ = 0;
   j.frame_done_ = false;
@@ -224,6 +231,7 @@ void RenderService::step(StreamJob& j) {
         j.renderer_dataset_.clear();
         j.renderer_ = make_renderer(catalog_.source(j.cur_.dataset), cfg_);
         j.renderer_dataset_ = j.cur_.dataset;
+        j.cold_ = true;
       }
       begin(j, j.cur_.moving);
     } else if (j.mode_ == StreamJob::Mode::Moving && j.frame_done_) {
@@ -250,8 +258,7 @@ void RenderService::step(StreamJob& j) {
   account(ps, ms);
   j.working_set_bytes_ = ps.working_set_bytes;
   j.passes_++;
-  int limit = j.mode_ == StreamJob::Mode::Moving ? j.cur_.options.moving_passes : j.cur_.options.max_passes;
-  bool done = converged || j.passes_ >= limit;
+  bool done = converged || j.passes_ >= j.limit_;
   j.frame_done_ = done;
   bool stale;
   {

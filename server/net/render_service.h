@@ -35,6 +35,10 @@ struct StreamOptions {
   int moving_passes = 1;      // passes of a moving frame
   int settle_ms = 120;        // quiet time before the still frame starts
   int max_passes = 1000;
+  // A session's first frame on a dataset (its renderer cold: every brick missing) starts with a
+  // pass at 1/preview of the width and height, whose requests page in the bricks for a fraction
+  // of the rays; later frames, whose bricks are mostly resident, do not. 0 or 1: never.
+  int preview = 8;
 };
 
 // An encoded frame on its way to a client.
@@ -115,7 +119,9 @@ class StreamJob {
   std::string renderer_dataset_;
   Scene cur_;
   Mode mode_ = Mode::Idle;
+  bool cold_ = false;  // the renderer has begun no frame yet
   int passes_ = 0;
+  int limit_ = 1;      // passes of the frame under way
   bool frame_done_ = true;
   uint64_t skipped_ = 0;
   uint64_t working_set_bytes_ = 0;

@@ -508,6 +508,7 @@ class WebsocketSession : public std::enable_shared_from_this<WebsocketSession>, 
       o.moving_scale = j.value("moving_scale", o.moving_scale);
       o.moving_passes = j.value("moving_passes", o.moving_passes);
       o.settle_ms = j.value("settle_ms", o.settle_ms);
+      o.preview = j.value("preview", o.preview);
       return job_->set_options(o, input);
     }
   }

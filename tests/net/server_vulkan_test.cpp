@@ -243,3 +243,69 @@ TEST_F(ServerVulkanTest, RefinementOfOneSessionDoesNotStallAnother) {
   std::printf("A: %d passes, longest %.0f ms; B update to first frame: worst %.0f ms, %d of A's passes\n",
               int(fa.h.pass), a_pass_ms, b_worst, worst_a_passes);
 }
+
+namespace {
+// How far a picture is from constant over each aligned k x k block: the mean, over pixels, of
+// the difference of their grey level from their block's mean (grey, as JPEG keeps luma sharper).
+double blockiness(const std::vector<uint8_t>& rgb, int w, int h, int k) {
+  double sum = 0;
+  for (int by = 0; by < h; by += k)
+    for (int bx = 0; bx < w; bx += k) {
+      std::vector<double> g;
+      for (int y = by; y < std::min(h, by + k); ++y)
+        for (int x = bx; x < std::min(w, bx + k); ++x) {
+          const uint8_t* p = &rgb[3 * (size_t(y) * w + x)];
+          g.push_back((p[0] + p[1] + p[2]) / 3.0);
+        }
+      double m = 0;
+      for (double v : g) m += v;
+      m /= double(g.size());
+      for (double v : g) sum += std::abs(v - m);
+    }
+  return sum / (double(w) * h);
+}
+}  // namespace
+
+// A session's first frame on a dataset starts with a pass at 1/8 of the size (options.preview),
+// scaled up: its first picture is constant over 8x8 blocks; the frames after it, and a session
+// that asked for no preview, start at full size. Each converges to the reference's picture.
+TEST_F(ServerVulkanTest, ColdSessionStartsWithAPreview) {
+  const int W = 128, H = 128;
+  auto first_and_converged = [&](StreamClient& c, uint32_t input) {
+    std::vector<Message> seen;
+    Message f = c.read_until([&](const Message& m) { return converged(m) && m.h.input == input; }, true, 60s, &seen);
+    for (auto& m : seen)
+      if (m.binary && m.h.input == input) return std::make_pair(decode_rgb(m), decode_rgb(f));
+    return std::make_pair(std::vector<uint8_t>{}, std::vector<uint8_t>{});
+  };
+  auto ref = reference_rgb(kBulb, default_camera(), W, H);
+
+  StreamClient a(port_);
+  a.start("mandelbulb", W, H);
+  auto [a_first, a_last] = first_and_converged(a, 0);
+  ASSERT_EQ(a_first.size(), size_t(3 * W * H));
+  double a_blocky = blockiness(a_first, W, H, 8);
+  EXPECT_LT(mean_abs_diff(a_last, ref), 4.0);
+  EXPECT_GT(blockiness(a_last, W, H, 8), 4 * a_blocky) << "the converged frame is as blocky as the preview";
+  // A later frame of the same session: its bricks are resident, no preview.
+  Camera cam = orbit(0.4);
+  a.send({{"type", "camera"}, {"camera", camera_to_json(cam)}, {"id", 3}, {"moving", false}});
+  auto [a2_first, a2_last] = first_and_converged(a, 3);
+  double a2_blocky = blockiness(a2_first, W, H, 8);
+  EXPECT_LT(mean_abs_diff(a2_last, reference_rgb(kBulb, cam, W, H)), 4.0);
+
+  StreamClient b(port_);
+  b.hello();
+  b.send({{"type", "options"}, {"preview", 0}});
+  b.send({{"type", "viewport"}, {"width", W}, {"height", H}});
+  b.send({{"type", "open"}, {"dataset", "mandelbulb"}});
+  b.expect("opened");
+  auto [b_first, b_last] = first_and_converged(b, 0);
+  double b_blocky = blockiness(b_first, W, H, 8);
+  EXPECT_LT(mean_abs_diff(b_last, ref), 4.0);
+
+  std::printf("blockiness of first pictures: cold with preview %.2f, warm %.2f, cold without %.2f\n", a_blocky,
+              a2_blocky, b_blocky);
+  EXPECT_GT(a2_blocky, 4 * a_blocky) << "a warm frame started with a preview";
+  EXPECT_GT(b_blocky, 4 * a_blocky) << "preview 0 still previewed";
+}

@@ -120,7 +120,8 @@ class Client:
 
     def stream(self, dataset, size=(256, 256), dpr=1.0, **options):
         """A progressive stream on a dataset; options as the ``options`` message takes them
-        (shading, quality={'moving': q, 'still': q}, still_format, moving_scale, settle_ms)."""
+        (shading, quality={'moving': q, 'still': q}, still_format, moving_scale, moving_passes,
+        settle_ms, preview)."""
         return Stream(self, dataset, size, dpr, options)
 
 
