@@ -200,7 +200,6 @@ struct Classify {
   }
 };
 
-
 uint32_t resident_word(uint32_t slot) { return gpu::PT_RESIDENT | slot; }
 uint32_t flag_of(uint32_t w) { return w & gpu::PT_FLAG_MASK; }
 
