@@ -274,7 +274,7 @@ Job parse_job(const nlohmann::json& j, const std::string& where, const std::stri
   }
   // Each Vulkan frame starts cold (below): a 1/8-size preview pass asks for its bricks at a
   // fraction of a full-size pass's cost (the converged image does not depend on it).
-  p.preview = cfg.engine == Engine::Vulkan ? 8 : 0;
+  p.preview = cfg.engine == Engine::Vulkan ? kColdPreview : 0;
   // The reference renderer converges in one pass whatever it held before; the Vulkan renderer's
   // pass splits depend on what is resident, which can move a half-float result by one ulp.
   job.reuse_renderer = cfg.engine == Engine::Reference;

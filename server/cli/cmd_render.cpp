@@ -23,7 +23,7 @@ struct RenderArgs {
   std::string source, out, camera, tf, size = "512x512", engine = "vulkan", strategy = "greedy";
   std::string background = "0,0,0", stats, debug = "none";
   bool full_res = false, shading = false, validation = false;
-  int brick = 32, max_passes = 1000, device = -1, quality = 90, preview = 8;
+  int brick = 32, max_passes = 1000, device = -1, quality = 90, preview = gridleap::kColdPreview;
   uint64_t pool_mb = 256, cache_mb = 1024;
   uint32_t hash_size = 4096;
   double step = 0.5, ert = 0.99, pixel_error = 1.0;

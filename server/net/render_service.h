@@ -38,7 +38,7 @@ struct StreamOptions {
   // A session's first frame on a dataset (its renderer cold: every brick missing) starts with a
   // pass at 1/preview of the width and height, whose requests page in the bricks for a fraction
   // of the rays; later frames, whose bricks are mostly resident, do not. 0 or 1: never.
-  int preview = 8;
+  int preview = kColdPreview;
 };
 
 // An encoded frame on its way to a client.

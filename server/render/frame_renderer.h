@@ -36,6 +36,10 @@ struct FrameParams {
   int preview = 0;
 };
 
+// The preview factor of a cold frame (every brick missing) where the caller starts one: the
+// render CLI, batch frames on Vulkan, a stream session's first frame.
+inline constexpr int kColdPreview = 8;
+
 // Per-renderer resources (fixed for the renderer's lifetime).
 struct RendererConfig {
   Engine engine = Engine::Vulkan;
