@@ -29,9 +29,14 @@ layout(std430, binding = BIND_TILE_RANGE) readonly buffer TileRange { vec2 tile_
 layout(std430, binding = BIND_TILE_LIST) readonly buffer TileList { uint tile_list[]; };
 layout(push_constant) uniform PushBlock { RaycastPush pc; };
 
-// The pool as a 3D image atlas: hardware trilinear filtering (texel centres at +0.5).
+// The pool as a 3D image atlas: hardware trilinear filtering (texel centres at +0.5). The
+// position is snapped to 1/256 texel (the subtexel precision GPUs filter at): with the atlas's
+// power-of-two extents (DevicePool) the normalised coordinate is then exact, so a sample reads
+// the same value whichever slot holds its brick, and a converged frame does not depend on what
+// the pool held before.
 float sample_brick(uint slot, vec3 slot_base, vec3 p) {
-  return textureLod(pool, (slot_base + p + 0.5) * fr.pool_inv.xyz, 0.0).r;
+  vec3 q = floor(p * 256.0 + 0.5) * (1.0 / 256.0);
+  return textureLod(pool, (slot_base + q + 0.5) * fr.pool_inv.xyz, 0.0).r;
 }
 
 #include "raycast_body.glsl"

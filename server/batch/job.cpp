@@ -275,9 +275,9 @@ Job parse_job(const nlohmann::json& j, const std::string& where, const std::stri
   // Each Vulkan frame starts cold (below): a 1/8-size preview pass asks for its bricks at a
   // fraction of a full-size pass's cost (the converged image does not depend on it).
   p.preview = cfg.engine == Engine::Vulkan ? kColdPreview : 0;
-  // The reference renderer converges in one pass whatever it held before; the Vulkan renderer's
-  // pass splits depend on what is resident, which can move a half-float result by one ulp.
-  job.reuse_renderer = cfg.engine == Engine::Reference;
+  // A converged frame is the same from a cold or a warm renderer (docs/rendering.md), so the
+  // frames share one by default.
+  job.reuse_renderer = true;
   if (j.contains("options") && j["options"].contains("reuse_renderer"))
     job.reuse_renderer = j["options"]["reuse_renderer"].get<bool>();
 

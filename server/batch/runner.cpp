@@ -12,6 +12,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <iterator>
 #include <map>
 
@@ -24,6 +25,12 @@ namespace gridleap::batch {
 namespace fs = std::filesystem;
 
 namespace {
+
+// What a frame's writer needs of the renderer, copied before the next frame renders.
+struct FrameCopy {
+  ImageRGBA image;
+  std::map<std::string, std::vector<float>> layers;
+};
 
 const char* kManifest = "manifest.json";
 const char* kLock = ".manifest.lock";
@@ -221,63 +228,80 @@ RunResult run_batch(const Job& job, const RunOptions& opts) {
 
   Progress bar("batch", todo.size(), opts.progress_bar);
   double rendered_ms = 0;
+  // Frame n is encoded, hashed, written and recorded on another thread while frame n + 1
+  // renders; one at a time, so the manifest stays in frame order.
+  std::future<void> writing;
+  auto t_prev = std::chrono::steady_clock::now();
   for (size_t n = 0; n < todo.size(); ++n) {
     int i = todo[n];
-    auto t0 = std::chrono::steady_clock::now();
     const Camera& cam = job.cameras[size_t(i)];
     TransferFunction tf = job.tf_at(i, range);
-    // A fresh renderer per frame makes each frame independent of the frames before it, so a
-    // resumed or sharded job writes the same bytes; the source (and its host cache) is shared.
+    // A converged frame depends only on its inputs (docs/rendering.md, "Determinism"), so one
+    // warm renderer serves every frame and a resumed or sharded job still writes the same
+    // bytes. reuse_renderer false gives each frame its own (the source and host cache stay).
+    FrameParams params = job.params;
     if (!renderer || !job.reuse_renderer) {
       renderer.reset();
       renderer = make_renderer(src, job.config);
-    }
-    FrameStats st = render_frame(*renderer, cam, tf, job.params);
-    std::vector<uint8_t> bytes;
-    if (job.format == ImageFormat::Exr) {
-      ExrExtras ex;
-      for (const auto& l : job.layers) {
-        if (l == "depth") ex.layers["depth"] = renderer->depth_layer();
-        if (l == "lod") ex.layers["lod"] = renderer->lod_layer();
-        if (l == "classification") ex.layers["classification"] = renderer->class_layer();
-      }
-      // Only what the frame depends on goes in the header (no time, host or path), so a
-      // frame's bytes are the same whoever renders it and whenever.
-      ex.attributes["gridleap.camera"] = camera_json(cam).dump();
-      ex.attributes["gridleap.tf_digest"] = tf_digest(tf);
-      ex.attributes["gridleap.dataset"] = dataset_label;
-      ex.attributes["gridleap.version"] = GRIDLEAP_VERSION;
-      ex.attributes["gridleap.frame"] = std::to_string(i);
-      bytes = encode_exr(renderer->image(), ex);
     } else {
-      bytes = encode_png(renderer->image(), job.background);
+      params.preview = 0;  // a preview pages in a cold renderer's bricks; a warm one has them
     }
-    std::string name = job.frame_name(i);
-    write_file_atomic((fs::path(opts.out_dir) / name).string(), bytes);
-    double ms = ms_since(t0);
-    rendered_ms += ms;
-    nlohmann::json stats = st.total.to_json();
-    nlohmann::json entry = {{"index", i},
-                            {"file", name},
-                            {"sha256", sha256_hex(bytes)},
-                            {"bytes", bytes.size()},
-                            {"converged", st.converged},
-                            {"passes", st.passes},
-                            {"ms", ms},
-                            {"camera", camera_json(cam)},
-                            {"tf_digest", tf_digest(tf)},
-                            {"stats", stats}};
-    record_frame(opts.out_dir, job, entry);
-    ++res.rendered;
-    if (!st.converged) ++res.not_converged;
-    bar.add(1);
-    if (opts.on_event) {
-      double eta = rendered_ms / double(n + 1) * double(todo.size() - n - 1) / 1000;
-      opts.on_event({{"event", "frame"}, {"frame", i}, {"file", name}, {"converged", st.converged},
-                     {"passes", st.passes}, {"ms", ms}, {"done", n + 1}, {"to_render", todo.size()},
-                     {"eta_s", eta}});
+    FrameStats st = render_frame(*renderer, cam, tf, params);
+    auto frame = std::make_shared<FrameCopy>();
+    frame->image = renderer->image();
+    for (const auto& l : job.layers) {
+      if (l == "depth") frame->layers["depth"] = renderer->depth_layer();
+      if (l == "lod") frame->layers["lod"] = renderer->lod_layer();
+      if (l == "classification") frame->layers["classification"] = renderer->class_layer();
     }
+    if (writing.valid()) writing.get();  // rethrows the last frame's write error
+    writing = std::async(std::launch::async, [&, i, n, frame, st, cam, tf] {
+      std::vector<uint8_t> bytes;
+      if (job.format == ImageFormat::Exr) {
+        ExrExtras ex;
+        ex.layers = frame->layers;
+        // Only what the frame depends on goes in the header (no time, host or path), so a
+        // frame's bytes are the same whoever renders it and whenever.
+        ex.attributes["gridleap.camera"] = camera_json(cam).dump();
+        ex.attributes["gridleap.tf_digest"] = tf_digest(tf);
+        ex.attributes["gridleap.dataset"] = dataset_label;
+        ex.attributes["gridleap.version"] = GRIDLEAP_VERSION;
+        ex.attributes["gridleap.frame"] = std::to_string(i);
+        bytes = encode_exr(frame->image, ex);
+      } else {
+        bytes = encode_png(frame->image, job.background);
+      }
+      std::string name = job.frame_name(i);
+      write_file_atomic((fs::path(opts.out_dir) / name).string(), bytes);
+      // A frame's time: from the end of the last frame's render to the end of its own write
+      // (with the overlap, the sum over frames is the job's wall time).
+      auto t_now = std::chrono::steady_clock::now();
+      double ms = std::chrono::duration<double, std::milli>(t_now - t_prev).count();
+      t_prev = t_now;
+      rendered_ms += ms;
+      nlohmann::json entry = {{"index", i},
+                              {"file", name},
+                              {"sha256", sha256_hex(bytes)},
+                              {"bytes", bytes.size()},
+                              {"converged", st.converged},
+                              {"passes", st.passes},
+                              {"ms", ms},
+                              {"camera", camera_json(cam)},
+                              {"tf_digest", tf_digest(tf)},
+                              {"stats", st.total.to_json()}};
+      record_frame(opts.out_dir, job, entry);
+      ++res.rendered;
+      if (!st.converged) ++res.not_converged;
+      bar.add(1);
+      if (opts.on_event) {
+        double eta = rendered_ms / double(n + 1) * double(todo.size() - n - 1) / 1000;
+        opts.on_event({{"event", "frame"}, {"frame", i}, {"file", name}, {"converged", st.converged},
+                       {"passes", st.passes}, {"ms", ms}, {"done", n + 1}, {"to_render", todo.size()},
+                       {"eta_s", eta}});
+      }
+    });
   }
+  if (writing.valid()) writing.get();
   bar.finish();
   res.seconds = ms_since(t_start) / 1000;
   if (opts.on_event)

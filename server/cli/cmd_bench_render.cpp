@@ -15,7 +15,7 @@ namespace {
 
 struct BenchRenderArgs {
   std::string source = "procedural:mandelbulb?size=1024", size = "1920x1080", engine = "vulkan",
-              scenario = "both", strategy = "greedy", tf, out, dump_raw, first_image;
+              scenario = "both", strategy = "greedy", tf, out, dump_raw, first_image, pool_layout = "auto";
   int brick = 32, frames = 12, max_passes = 1000, threads = 0, preview = 0;
   uint64_t pool_mb = 256, cache_mb = 1024;
   uint32_t hash_size = 4096;
@@ -31,6 +31,9 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
   sub->add_option("--size", a->size, "viewport WxH")->capture_default_str();
   sub->add_option("--brick", a->brick, "render brick edge")->check(CLI::IsMember({16, 32, 64}))->capture_default_str();
   sub->add_option("--pool-mb", a->pool_mb, "GPU brick pool")->capture_default_str();
+  sub->add_option("--pool-layout", a->pool_layout, "auto | buffer | atlas")
+      ->check(CLI::IsMember({"auto", "buffer", "atlas"}))
+      ->capture_default_str();
   sub->add_option("--cache-mb", a->cache_mb, "host cache of decoded disk bricks")->capture_default_str();
   sub->add_option("--hash-size", a->hash_size, "missing-brick hash table entries")->capture_default_str();
   sub->add_option("--frames", a->frames, "frames per scenario")->check(CLI::PositiveNumber)->capture_default_str();
@@ -76,6 +79,7 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
     cfg.engine = parse_engine(a->engine);
     cfg.brick = a->brick;
     cfg.pool_mb = a->pool_mb;
+    cfg.pool_layout = parse_pool_layout(a->pool_layout, "--pool-layout");
     cfg.hash_size = a->hash_size;
     cfg.threads = a->threads;
     TransferFunction tf = default_tf();
@@ -99,7 +103,7 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
     out["bench"] = "render";
     out["machine"] = machine_json();
     out["source"] = source_json(*src);
-    out["config"] = {{"engine", a->engine}, {"size", a->size}, {"brick", a->brick}, {"pool_mb", a->pool_mb},
+    out["config"] = {{"engine", a->engine}, {"size", a->size}, {"brick", a->brick}, {"pool_mb", a->pool_mb}, {"pool_layout", a->pool_layout},
                      {"cache_mb", a->cache_mb}, {"hash_size", a->hash_size}, {"frames", a->frames},
                      {"step", a->step}, {"pixel_error", a->pixel_error}, {"ert", a->ert},
                      {"full_res", a->full_res}, {"shading", a->shading}, {"strategy", a->strategy},

@@ -21,7 +21,7 @@ namespace {
 
 struct RenderArgs {
   std::string source, out, camera, tf, size = "512x512", engine = "vulkan", strategy = "greedy";
-  std::string background = "0,0,0", stats, debug = "none";
+  std::string background = "0,0,0", stats, debug = "none", pool_layout = "auto";
   bool full_res = false, shading = false, validation = false;
   int brick = 32, max_passes = 1000, device = -1, quality = 90, preview = gridleap::kColdPreview;
   uint64_t pool_mb = 256, cache_mb = 1024;
@@ -113,6 +113,7 @@ int run_render(const RenderArgs& a) {
   cfg.engine = a.engine == "reference" ? Engine::Reference : Engine::Vulkan;
   cfg.brick = a.brick;
   cfg.pool_mb = a.pool_mb;
+  cfg.pool_layout = parse_pool_layout(a.pool_layout, "--pool-layout");
   cfg.hash_size = a.hash_size;
   cfg.device = a.device;
   cfg.validation = a.validation;
@@ -160,6 +161,9 @@ gridleap::cli::Register reg("render", 30, [](CLI::App& app, gridleap::cli::Runne
       ->check(CLI::IsMember({16, 32, 64}))
       ->capture_default_str();
   sub->add_option("--pool-mb", a->pool_mb, "GPU brick pool, MiB")->capture_default_str();
+  sub->add_option("--pool-layout", a->pool_layout, "brick pool layout: auto, buffer (texel buffer) or atlas (3D image)")
+      ->check(CLI::IsMember({"auto", "buffer", "atlas"}))
+      ->capture_default_str();
   sub->add_option("--cache-mb", a->cache_mb, "host cache of decoded bricks, MiB")
       ->capture_default_str();
   sub->add_option("--hash-size", a->hash_size, "entries of the missing-brick table")

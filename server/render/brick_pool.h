@@ -1,7 +1,8 @@
 #pragma once
-// Host bookkeeping of the GPU brick pool's slots: which brick each holds, when it was last
-// used (marks the raycast writes per slot), which are pinned (the coarsest level). Eviction is
-// least recently used first, never a pinned slot nor one filled during the current pass.
+// Host bookkeeping of the GPU brick pool's slots: which brick each holds (a 64-bit key: the pool
+// is shared by sources), when it was last used (marks the raycast writes per slot), how many
+// renderers pin it (their coarsest level). Eviction is least recently used first, never a
+// pinned slot nor one filled during the current round. CPU-only (tests need no GPU).
 #include <cstdint>
 #include <vector>
 
@@ -9,13 +10,14 @@ namespace gridleap {
 
 class BrickPool {
  public:
-  static constexpr uint32_t kNone = 0xFFFFFFFFu;
+  static constexpr uint32_t kNone = 0xFFFFFFFFu;     // no slot
+  static constexpr uint64_t kNoKey = ~uint64_t(0);  // no brick
   explicit BrickPool(uint32_t slots = 0);
 
   uint32_t slots() const { return uint32_t(brick_.size()); }
   uint32_t used() const { return used_; }
-  uint32_t brick_of(uint32_t slot) const { return brick_[slot]; }
-  bool pinned(uint32_t slot) const { return pinned_[slot] != 0; }
+  uint64_t brick_of(uint32_t slot) const { return brick_[slot]; }
+  bool pinned(uint32_t slot) const { return pins_[slot] != 0; }
   uint64_t last_use(uint32_t slot) const { return last_use_[slot]; }
 
   // Records a use mark (larger is more recent).
@@ -28,16 +30,19 @@ class BrickPool {
   // How many allocations the round can still make.
   uint32_t available() const;
   // A free slot, or the least recently used evictable one (its brick goes to *evicted, else
-  // kNone). Returns kNone when every slot is pinned or protected.
-  uint32_t allocate(uint32_t brick, uint32_t* evicted);
-  void pin(uint32_t slot) { pinned_[slot] = 1; }
-  // Empties a slot (e.g. its brick became empty under a new transfer function).
+  // kNoKey). Returns kNone when every slot is pinned or protected.
+  uint32_t allocate(uint64_t brick, uint64_t* evicted);
+  void pin(uint32_t slot) { ++pins_[slot]; }
+  void unpin(uint32_t slot) {
+    if (pins_[slot] > 0) --pins_[slot];
+  }
+  // Empties a slot.
   void release(uint32_t slot);
 
  private:
-  std::vector<uint32_t> brick_;
+  std::vector<uint64_t> brick_;
   std::vector<uint64_t> last_use_;
-  std::vector<uint8_t> pinned_;
+  std::vector<uint32_t> pins_;
   std::vector<uint32_t> free_;
   std::vector<uint32_t> candidates_;  // evictable, most recent first (popped from the back)
   uint64_t protect_ = 0;

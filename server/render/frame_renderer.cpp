@@ -2,7 +2,25 @@
 
 #include <algorithm>
 
+#include "core/error.h"
+
 namespace gridleap {
+
+const char* pool_layout_name(PoolLayout l) {
+  switch (l) {
+    case PoolLayout::Auto: return "auto";
+    case PoolLayout::TexelBuffer: return "buffer";
+    case PoolLayout::Atlas: return "atlas";
+  }
+  return "auto";
+}
+
+PoolLayout parse_pool_layout(const std::string& s, const std::string& what) {
+  if (s == "auto") return PoolLayout::Auto;
+  if (s == "buffer") return PoolLayout::TexelBuffer;
+  if (s == "atlas") return PoolLayout::Atlas;
+  throw UsageError(what + " '" + s + "': must be auto, buffer or atlas");
+}
 
 nlohmann::json PassStats::to_json() const {
   return {

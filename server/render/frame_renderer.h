@@ -18,6 +18,14 @@ namespace gridleap {
 enum class Engine { Vulkan, Reference };
 enum class Strategy { Greedy, Global };  // Algorithms 2 and 3 of the design reference
 enum class DebugView { None, Classification, Lod };
+// How the Vulkan renderer holds its brick pool: a uniform texel buffer of 2x2-corner records
+// with trilinear interpolation in the shader (fastest on CPU drivers, up to the device's texel
+// limit), or the 3D image atlas with hardware filtering (the layout of GPUs). Auto picks the
+// buffer on CPU devices where it fits, else the atlas.
+enum class PoolLayout { Auto, TexelBuffer, Atlas };
+const char* pool_layout_name(PoolLayout l);
+// "auto", "buffer", "atlas"; UsageError naming `what` otherwise.
+PoolLayout parse_pool_layout(const std::string& s, const std::string& what);
 
 // Per-frame parameters (may change between frames of one renderer).
 struct FrameParams {
@@ -45,6 +53,7 @@ struct RendererConfig {
   Engine engine = Engine::Vulkan;
   int brick = 32;                // render brick edge b: 16, 32, 64
   uint64_t pool_mb = 256;        // GPU brick pool
+  PoolLayout pool_layout = PoolLayout::Auto;
   uint32_t hash_size = 4096;     // entries of the missing-brick hash table
   int device = -1;               // Vulkan physical device index; -1: best (or GRIDLEAP_DEVICE)
   int threads = 0;               // decode / reference worker threads; 0: all cores

@@ -6,7 +6,11 @@
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
+#include <map>
 #include <string>
+#include <utility>
+
+#include "render/pipeline_library.h"
 
 namespace gridleap::vk {
 
@@ -181,6 +185,7 @@ Context::Context(bool validation, int device_index) : validation_(validation) {
     GL_VK(vkAllocateCommandBuffers(device_, &cai, &cmd_));
     VkFenceCreateInfo fci{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
     GL_VK(vkCreateFence(device_, &fci, nullptr, &fence_));
+    pipelines_ = std::make_unique<PipelineLibrary>(*this);
   } catch (...) {
     release();
     throw;
@@ -190,6 +195,7 @@ Context::Context(bool validation, int device_index) : validation_(validation) {
 Context::~Context() { release(); }
 
 void Context::release() {
+  pipelines_.reset();  // waits for its compilations and saves the cache while the device lives
   if (device_) {
     vkDeviceWaitIdle(device_);
     if (fence_) vkDestroyFence(device_, fence_, nullptr);
@@ -207,6 +213,27 @@ void Context::release() {
   cmd_pool_ = VK_NULL_HANDLE;
   messenger_ = VK_NULL_HANDLE;
   instance_ = VK_NULL_HANDLE;
+}
+
+namespace {
+
+// The process's contexts. Held weakly: a context lives while a renderer uses it, and a process
+// that renders again later makes a new one (its pipelines come back from the disk cache).
+struct ContextRegistry {
+  std::mutex mu;
+  std::map<std::pair<bool, int>, std::weak_ptr<Context>> contexts;
+};
+ContextRegistry g_contexts;
+
+}  // namespace
+
+std::shared_ptr<Context> Context::shared(bool validation, int device_index) {
+  std::lock_guard<std::mutex> lk(g_contexts.mu);
+  auto& w = g_contexts.contexts[{validation, device_index}];
+  if (auto c = w.lock()) return c;
+  auto c = std::make_shared<Context>(validation, device_index);
+  w = c;
+  return c;
 }
 
 uint32_t Context::memory_type(uint32_t bits, VkMemoryPropertyFlags required,

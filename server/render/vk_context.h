@@ -3,6 +3,7 @@
 // collects what it says, when asked), the chosen physical device, one compute queue.
 #include <vulkan/vulkan.h>
 
+#include <memory>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -21,9 +22,16 @@ struct DeviceChoice {
 // requested is -1) picks by index instead. Throws Error when none fits.
 int choose_device(const std::vector<VkPhysicalDeviceProperties>& props, int requested);
 
+class PipelineLibrary;
+
+// One per process and physical device (Context::shared): every renderer, session and batch
+// frame on the device shares its queue, its pipelines and their on-disk cache.
 class Context {
  public:
   Context(bool validation, int device_index);
+  // The process's context for (validation, device_index), made on first use and kept while
+  // anyone holds it.
+  static std::shared_ptr<Context> shared(bool validation, int device_index);
   ~Context();
   Context(const Context&) = delete;
   Context& operator=(const Context&) = delete;
@@ -45,9 +53,13 @@ class Context {
   std::vector<std::string> take_messages();
   void add_message(std::string m);
 
-  // Records with fn into a one-time command buffer, submits and waits.
+  PipelineLibrary& pipelines() { return *pipelines_; }
+
+  // Records with fn into a one-time command buffer, submits and waits. Thread-safe: renderers
+  // on several threads share the queue.
   template <typename F>
   void run_once(F&& fn) {
+    std::lock_guard<std::mutex> lk(submit_mu_);
     VkCommandBuffer cb = begin_commands();
     fn(cb);
     submit_and_wait(cb);
@@ -72,6 +84,8 @@ class Context {
   VkFence fence_ = VK_NULL_HANDLE;
   std::mutex msg_mu_;
   std::vector<std::string> messages_;
+  std::mutex submit_mu_;
+  std::unique_ptr<PipelineLibrary> pipelines_;
 };
 
 // Barrier making shader/transfer writes visible to the next compute or host access.

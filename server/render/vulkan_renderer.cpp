@@ -29,11 +29,13 @@
 #include "core/thread_pool.h"
 #include "core/volume.h"
 #include "gridleap_shared.h"
-#include "raycast_buffer_spv.h"
-#include "raycast_spv.h"
+#include "render/brick_data.h"
 #include "render/brick_pool.h"
+#include "render/device_pool.h"
+#include "render/classify.h"
 #include "render/empty_radius.h"
 #include "render/page_table.h"
+#include "render/pipeline_library.h"
 #include "render/ray_bounds.h"
 #include "render/vk_context.h"
 
@@ -44,161 +46,6 @@ using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
 }
-
-struct VoxelFormat {
-  VkFormat format;
-  size_t bytes;
-  double scale, offset;  // value = texel * scale + offset
-};
-
-// Native types go to the atlas unconverted except int16, shifted to uint16 so that UNORM maps
-// every value exactly (SNORM would fold -32768 onto -32767).
-VoxelFormat voxel_format(DType t) {
-  switch (t) {
-    case DType::U8: return {VK_FORMAT_R8_UNORM, 1, 255.0, 0.0};
-    case DType::U16: return {VK_FORMAT_R16_UNORM, 2, 65535.0, 0.0};
-    case DType::I16: return {VK_FORMAT_R16_UNORM, 2, 65535.0, -32768.0};
-    case DType::F32: return {VK_FORMAT_R32_SFLOAT, 4, 1.0, 0.0};
-  }
-  return {VK_FORMAT_R8_UNORM, 1, 255.0, 0.0};
-}
-
-// The buffer pool's record of voxel (x, y, z): the 2x2 values (x + dx, y + dy, z), dx fastest
-// (clamped at the slot's far faces, which no sample's lowest corner reaches), so that a
-// trilinear sample is two loads, the records at z and z + 1: CPU drivers loop lane by lane over
-// every storage-buffer load at divergent addresses, and 8 loads a sample were the largest cost
-// of a pass. Records of all 8 corners (one load) were no faster and twice the bytes
-// (docs/bench/render.md).
-template <typename T>
-void expand_corners(const void* in, int S, void* out) {
-  const T* v = static_cast<const T*>(in);
-  T* o = static_cast<T*>(out);
-  auto at = [&](int x, int y, int z) { return v[size_t(x) + size_t(S) * (size_t(y) + size_t(S) * size_t(z))]; };
-  for (int z = 0; z < S; ++z) {
-    for (int y = 0; y < S; ++y) {
-      int y1 = std::min(y + 1, S - 1);
-      for (int x = 0; x < S; ++x, o += 4) {
-        int x1 = std::min(x + 1, S - 1);
-        o[0] = at(x, y, z), o[1] = at(x1, y, z), o[2] = at(x, y1, z), o[3] = at(x1, y1, z);
-      }
-    }
-  }
-}
-
-void expand_corners(size_t bytes, const void* in, int S, void* out) {
-  switch (bytes) {
-    case 1: return expand_corners<uint8_t>(in, S, out);
-    case 2: return expand_corners<uint16_t>(in, S, out);
-    default: return expand_corners<uint32_t>(in, S, out);
-  }
-}
-
-template <typename T>
-std::array<float, 2> minmax_of(const void* p, size_t n) {
-  const T* v = static_cast<const T*>(p);
-  T lo = v[0], hi = v[0];
-  for (size_t i = 1; i < n; ++i) {
-    lo = std::min(lo, v[i]);
-    hi = std::max(hi, v[i]);
-  }
-  return {float(lo), float(hi)};
-}
-
-std::array<float, 2> brick_minmax(DType t, const void* p, size_t n) {
-  switch (t) {
-    case DType::U8: return minmax_of<uint8_t>(p, n);
-    case DType::U16: return minmax_of<uint16_t>(p, n);
-    case DType::I16: return minmax_of<int16_t>(p, n);
-    case DType::F32: return minmax_of<float>(p, n);
-  }
-  return {0, 0};
-}
-
-// Value ranges of the CELL^3 cells of a slot's brick (S^3 voxels, GHOST ghosts per side),
-// quantised conservatively to 16 bits over [vmin, vmin + 65535 / vscale]: cell c of an axis
-// covers the local voxels [CELL*c - 1, CELL*c + CELL + 1], everything a sample inside it
-// interpolates plus one voxel of slack. Separable: rows, then planes, then columns.
-template <typename T>
-void cell_ranges_of(const void* p, int S, int cb, double vmin, double vscale, uint16_t* out) {
-  const T* v = static_cast<const T*>(p);
-  auto first = [](int c) { return int(gpu::CELL) * c + int(gpu::GHOST) - 1; };
-  auto last = [](int c) { return int(gpu::CELL) * c + int(gpu::CELL) + 1 + int(gpu::GHOST); };
-  std::vector<float> rlo(size_t(S) * S * cb), rhi(rlo.size());  // [z][y][cx]
-  for (int z = 0; z < S; ++z)
-    for (int y = 0; y < S; ++y) {
-      const T* row = v + (size_t(z) * S + y) * S;
-      for (int c = 0; c < cb; ++c) {
-        T lo = row[first(c)], hi = lo;
-        for (int x = first(c) + 1; x <= last(c); ++x) lo = std::min(lo, row[x]), hi = std::max(hi, row[x]);
-        rlo[(size_t(z) * S + y) * cb + c] = float(lo);
-        rhi[(size_t(z) * S + y) * cb + c] = float(hi);
-      }
-    }
-  std::vector<float> plo(size_t(S) * cb * cb), phi(plo.size());  // [z][cy][cx]
-  for (int z = 0; z < S; ++z)
-    for (int cy = 0; cy < cb; ++cy)
-      for (int cx = 0; cx < cb; ++cx) {
-        float lo = rlo[(size_t(z) * S + first(cy)) * cb + cx], hi = rhi[(size_t(z) * S + first(cy)) * cb + cx];
-        for (int y = first(cy) + 1; y <= last(cy); ++y) {
-          lo = std::min(lo, rlo[(size_t(z) * S + y) * cb + cx]);
-          hi = std::max(hi, rhi[(size_t(z) * S + y) * cb + cx]);
-        }
-        plo[(size_t(z) * cb + cy) * cb + cx] = lo;
-        phi[(size_t(z) * cb + cy) * cb + cx] = hi;
-      }
-  for (int cz = 0; cz < cb; ++cz)
-    for (int cy = 0; cy < cb; ++cy)
-      for (int cx = 0; cx < cb; ++cx) {
-        float lo = plo[(size_t(first(cz)) * cb + cy) * cb + cx], hi = phi[(size_t(first(cz)) * cb + cy) * cb + cx];
-        for (int z = first(cz) + 1; z <= last(cz); ++z) {
-          lo = std::min(lo, plo[(size_t(z) * cb + cy) * cb + cx]);
-          hi = std::max(hi, phi[(size_t(z) * cb + cy) * cb + cx]);
-        }
-        double qlo = std::floor((double(lo) - vmin) * vscale), qhi = std::ceil((double(hi) - vmin) * vscale);
-        size_t c = (size_t(cz) * cb + cy) * cb + cx;
-        out[2 * c] = uint16_t(std::clamp(qlo, 0.0, 65535.0));
-        out[2 * c + 1] = uint16_t(std::clamp(qhi, 0.0, 65535.0));
-      }
-}
-
-void cell_ranges(DType t, const void* p, int S, int cb, double vmin, double vscale, uint16_t* out) {
-  switch (t) {
-    case DType::U8: return cell_ranges_of<uint8_t>(p, S, cb, vmin, vscale, out);
-    case DType::U16: return cell_ranges_of<uint16_t>(p, S, cb, vmin, vscale, out);
-    case DType::I16: return cell_ranges_of<int16_t>(p, S, cb, vmin, vscale, out);
-    case DType::F32: return cell_ranges_of<float>(p, S, cb, vmin, vscale, out);
-  }
-}
-
-// Emptiness of a value range under a transfer function (section 3.3), judged on the baked
-// table the shader reads: a sample of value s reads entry round(x), x = s (TF_ENTRIES - 1), which
-// lies between floor(x) and ceil(x). The test widens [x0, x1] by 1e-3 entries for the
-// shader's float rounding, except at an end the range clamps to: values at or below the TF's
-// low end map to exactly 0 there too, so a zero background next to a ramp starting at 0 stays
-// empty.
-struct Classify {
-  TransferFunction tf;
-  double lo = 0, hi = 1;
-  std::vector<uint32_t> nonzero;  // [i]: entries before i with non-zero opacity (TF_ENTRIES + 1)
-  double norm(double v) const { return hi > lo ? (v - lo) / (hi - lo) : 0.0; }
-  bool visible(double vmin, double vmax) const {
-    const int n = int(gpu::TF_ENTRIES);
-    double x0 = std::clamp(norm(vmin), 0.0, 1.0) * (n - 1), x1 = std::clamp(norm(vmax), 0.0, 1.0) * (n - 1);
-    if (x0 > x1) std::swap(x0, x1);
-    int i0 = std::clamp(int(std::floor(x0 - 1e-3)), 0, n - 1);
-    int i1 = x1 <= 0 ? 0 : std::clamp(int(std::ceil(x1 + 1e-3)), 0, n - 1);
-    return nonzero[size_t(i1) + 1] > nonzero[size_t(i0)];
-  }
-  bool empty(double vmin, double vmax) const { return !visible(vmin, vmax); }
-  void set(const TransferFunction& t, std::array<double, 2> range) {
-    tf = t;
-    lo = range[0];
-    hi = range[1];
-    auto baked = t.bake(int(gpu::TF_ENTRIES));
-    nonzero.assign(baked.size() + 1, 0);
-    for (size_t k = 0; k < baked.size(); ++k) nonzero[k + 1] = nonzero[k] + (baked[k][3] > 0 ? 1 : 0);
-  }
-};
 
 uint32_t resident_word(uint32_t slot) { return gpu::PT_RESIDENT | slot; }
 uint32_t flag_of(uint32_t w) { return w & gpu::PT_FLAG_MASK; }
@@ -222,8 +69,14 @@ class VulkanRenderer final : public FrameRenderer {
   void update_descriptors();
   void load_coarsest();
   // Reads the bricks (page indices) into staging, classifies them on arrival and uploads the
-  // non-empty ones; returns how many it loaded.
+  // non-empty ones. Under the pool's lock.
   void page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin);
+  // Brings this renderer's page table up to date with the shared pool: slots that other
+  // renderers refilled drop out, slots that now hold bricks of this source map in (under this
+  // renderer's TF). Under the pool's lock, before every pass.
+  void sync_pool();
+  // Points page-table entry i at slot s (or marks it empty under the TF).
+  void map_slot(uint32_t s, uint32_t i);
   void reclassify(const TransferFunction& tf);
   void write_cell_bits(uint32_t slot);
   void stop_classifier();
@@ -236,9 +89,7 @@ class VulkanRenderer final : public FrameRenderer {
   // FrameUniforms.params.z: the LOD factor f / s0 (perspective) or the level (orthographic).
   double lod_param() const;
   uint32_t frame_flags() const;
-  VkPipeline pipeline_for(uint32_t flags);
-  // The pipeline if it is compiled, else null and its compilation started in the background.
-  VkPipeline pipeline_if_ready(uint32_t flags);
+  vk::PipelineKey pipeline_key(uint32_t flags) const;
   uint32_t* pages() const { return pages_.as<uint32_t>(); }
 
   std::shared_ptr<BrickSource> src_;
@@ -249,39 +100,29 @@ class VulkanRenderer final : public FrameRenderer {
   int b_ = 32, S_ = 36;
   size_t slot_voxels_ = 0, slot_bytes_ = 0;  // a render brick's voxels and data bytes
   size_t dev_slot_bytes_ = 0;  // bytes of a pool slot on the device: slot_bytes_, or 4x for the corner buffer
-  uint32_t px_ = 1, py_ = 1, pz_ = 1;
   uint32_t wg_x_ = 8, wg_y_ = 8;
 
-  vk::Context ctx_;
+  std::shared_ptr<vk::Context> ctxp_;  // the process's context for the device (Context::shared)
+  vk::Context& ctx_;
   bool buffer_pool_ = false;  // pool in a texel buffer of corner records (manual trilinear) instead of the atlas
-  vk::Image3D atlas_;
-  vk::Buffer pool_buf_;
-  vk::UBufferView pool_view_;  // its records as texels (rec_format in the constructor)
-  vk::USampler sampler_;
-  vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, staging_, ray_list_;
+  std::shared_ptr<DevicePool> pool_;  // shared with every renderer of the process that fits it
+  uint32_t source_id_ = 0;            // this source in the pool's keys
+  std::vector<uint32_t> mine_;        // per slot: the brick of this source it holds that the page table maps, or kNone
+  std::vector<uint64_t> seen_;        // per slot: its generation when this renderer last looked
+  std::vector<uint32_t> pinned_;      // slots this renderer pinned (its coarsest level)
+  vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, ray_list_;
   vk::Buffer tile_range_;       // per RAY_TILE tile of the raster, where its rays may meet anything (ray_bounds.h)
   vk::Buffer tile_list_;        // a first pass's tiles: those with a range, then the others
   uint32_t tiles_live_ = 0, tiles_empty_ = 0;  // counts of the two parts of tile_list_
   bool ray_bounds_ = true;      // GRIDLEAP_VK_RAY_BOUNDS=0: every tile's range is everything (benchmarks)
-  size_t staging_slots_ = 0;
-  vk::UShaderModule shader_;
-  vk::UDescriptorSetLayout dsl_;
-  vk::UPipelineLayout playout_;
-  std::map<uint32_t, vk::UPipeline> pipelines_;  // by FRAME_* flags (pipeline_for)
-  std::mutex pipe_mu_;                            // guards pipelines_, compiling_, background_
-  std::set<uint32_t> compiling_;                  // flags being compiled (pipeline_for)
-  std::condition_variable pipe_cv_;               // a compilation finished
-  std::vector<std::future<void>> background_;     // those compilations (waited for at destruction)
+  VkPipelineLayout playout_ = VK_NULL_HANDLE;  // the library's, for this pool layout
   vk::UDescriptorPool dpool_;
   VkDescriptorSet dset_ = VK_NULL_HANDLE;
 
-  BrickPool pool_;
-  std::vector<std::array<float, 2>> slot_range_;       // raw min/max of each slot's brick
-  // Cells (shaders' CELL): per axis, per slot, their quantised ranges and the GPU's bits.
+  // Cells (shaders' CELL): per axis, per slot, the GPU's bits (the pool keeps their ranges).
   int cb_ = 8;
   size_t ncells_ = 512, cwords_ = 16;
   double q_min_ = 0, q_scale_ = 0;                     // q = (value - q_min_) * q_scale_
-  std::vector<uint16_t> cell_q_;                       // slot * ncells_ * 2: (qmin, qmax)
   vk::Buffer cells_;
   std::unordered_map<uint32_t, std::array<float, 2>> learned_;  // ranges of bricks read so far
   ThreadPool workers_;
@@ -314,8 +155,6 @@ class VulkanRenderer final : public FrameRenderer {
   mutable bool image_dirty_ = true, layers_dirty_ = true;
   mutable ImageRGBA image_;
   mutable std::vector<float> depth_, lod_, class_;
-  // Last, so that it is destroyed (waited for) before anything it uses.
-  std::future<void> resume_pipeline_;
 };
 
 VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererConfig& cfg)
@@ -323,7 +162,8 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
       cfg_(cfg),
       info_(src_->info()),
       vf_(voxel_format(info_.dtype)),
-      ctx_(cfg.validation, cfg.device),
+      ctxp_(vk::Context::shared(cfg.validation, cfg.device)),
+      ctx_(*ctxp_),
       workers_(cfg.threads) {
   if (cfg.brick != 16 && cfg.brick != 32 && cfg.brick != 64)
     throw UsageError("--brick " + std::to_string(cfg.brick) + ": must be 16, 32 or 64");
@@ -353,77 +193,28 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
     ray_bounds_ = v == "1";
   }
 
-  VkFormatProperties fp;
-  vkGetPhysicalDeviceFormatProperties(ctx_.physical(), vf_.format, &fp);
-  VkFormatFeatureFlags need = VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT | VK_FORMAT_FEATURE_SAMPLED_IMAGE_FILTER_LINEAR_BIT |
-                              VK_FORMAT_FEATURE_TRANSFER_DST_BIT;
-  if ((fp.optimalTilingFeatures & need) != need)
-    throw Error(std::string("vulkan: device ") + ctx_.choice().name + " cannot filter " + dtype_name(info_.dtype) +
-                " 3D images linearly");
-
-  // The atlas: as cubic as the device's 3D image limit allows, holding pool_mb of slots.
-  const auto& lim = ctx_.props().limits;
-  // CPU drivers filter textures in software, several times slower than reading a buffer
-  // (docs/bench/render.md): there the pool is a uniform texel buffer when it fits the device's
-  // texel limit (128 M texels on lavapipe: 512 MiB of uint8 records, against 128 MiB for a storage
-  // buffer, and as fast). Its slots hold 2x2-corner records (expand_corners), one texel each, so
-  // the same pool_mb holds 4x fewer bricks.
-  const VkFormat rec_format =
-      vf_.bytes == 1 ? VK_FORMAT_R32_UINT : vf_.bytes == 2 ? VK_FORMAT_R32G32_UINT : VK_FORMAT_R32G32B32A32_UINT;
-  VkFormatProperties rfp;
-  vkGetPhysicalDeviceFormatProperties(ctx_.physical(), rec_format, &rfp);
-  uint64_t want_buffer = std::max<uint64_t>(1, (cfg.pool_mb << 20) / (4 * slot_bytes_));
-  bool fits_buffer = want_buffer * slot_voxels_ <= lim.maxTexelBufferElements &&
-                     (rfp.bufferFeatures & VK_FORMAT_FEATURE_UNIFORM_TEXEL_BUFFER_BIT) != 0;
-  buffer_pool_ = ctx_.props().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU && fits_buffer;
-  if (const char* m = std::getenv("GRIDLEAP_VK_POOL"); m && *m) {
-    std::string mode(m);
-    if (mode == "buffer") {
-      if (!fits_buffer)
-        throw UsageError("GRIDLEAP_VK_POOL=buffer: --pool-mb " + std::to_string(cfg.pool_mb) +
-                         " exceeds the device's texel buffer limit (" + std::to_string(lim.maxTexelBufferElements) +
-                         " texels)");
-      buffer_pool_ = true;
-    } else if (mode == "image") {
-      buffer_pool_ = false;
-    } else {
-      throw UsageError("GRIDLEAP_VK_POOL: '" + mode + "' is neither image nor buffer");
-    }
-  }
-  dev_slot_bytes_ = buffer_pool_ ? 4 * slot_bytes_ : slot_bytes_;
-  uint64_t want = std::max<uint64_t>(1, (cfg.pool_mb << 20) / dev_slot_bytes_);
-  uint32_t max_per_axis = lim.maxImageDimension3D / uint32_t(S_);
-  if (max_per_axis == 0) throw Error("vulkan: 3D images too small for bricks of " + std::to_string(b_));
-  px_ = std::min<uint32_t>(max_per_axis, uint32_t(std::ceil(std::cbrt(double(want)))));
-  py_ = std::min<uint32_t>(max_per_axis, uint32_t((want + px_ - 1) / px_));
-  py_ = std::min(py_, px_);
-  pz_ = std::min<uint32_t>(max_per_axis, uint32_t((want + uint64_t(px_) * py_ - 1) / (uint64_t(px_) * py_)));
-  uint64_t slots = std::min<uint64_t>(want, uint64_t(px_) * py_ * pz_);
+  DevicePoolSpec spec;
+  spec.layout = cfg.pool_layout;
+  spec.format = vf_.format;
+  spec.value_bytes = vf_.bytes;
+  spec.brick = b_;
+  spec.budget_mb = cfg.pool_mb;
+  pool_ = DevicePool::shared(ctxp_, spec);
+  buffer_pool_ = pool_->texel_buffer();
+  dev_slot_bytes_ = pool_->slot_bytes();
+  const uint32_t slots = pool_->slots();
   const LevelLayout& top = layout_.level(layout_.levels() - 1);
   uint64_t coarsest = uint64_t(top.grid[0] * top.grid[1] * top.grid[2]);
   if (slots < coarsest + 1)
     throw UsageError("--pool-mb " + std::to_string(cfg.pool_mb) + ": too small to hold the coarsest level (" +
                      std::to_string(coarsest) + " bricks of " + std::to_string(dev_slot_bytes_) + " bytes) and one more");
+  const auto& lim = ctx_.props().limits;
   uint64_t pt_bytes = layout_.total() * 4;
   if (pt_bytes > lim.maxStorageBufferRange)
     throw Error("vulkan: page table of " + std::to_string(layout_.total()) + " bricks exceeds the device's " +
                 std::to_string(lim.maxStorageBufferRange) + "-byte storage buffers; use a larger --brick");
-
-  if (buffer_pool_) {
-    pool_buf_ = vk::Buffer(ctx_, slots * dev_slot_bytes_,
-                           VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, false);
-    VkBufferViewCreateInfo bvi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
-    bvi.buffer = pool_buf_.get();
-    bvi.format = rec_format;
-    bvi.range = VK_WHOLE_SIZE;
-    VkBufferView bv = VK_NULL_HANDLE;
-    GL_VK(vkCreateBufferView(ctx_.device(), &bvi, nullptr, &bv));
-    pool_view_ = vk::UBufferView(ctx_.device(), bv);
-  } else {
-    atlas_ = vk::Image3D(ctx_, vf_.format, px_ * S_, py_ * S_, pz_ * S_);
-  }
-  pool_ = BrickPool(uint32_t(slots));
-  slot_range_.assign(slots, {0, 0});
+  mine_.assign(slots, BrickPool::kNone);
+  seen_.assign(slots, 0);
   GL_CHECK(b_ % int(gpu::CELL) == 0);
   cb_ = b_ / int(gpu::CELL);
   ncells_ = size_t(cb_) * cb_ * cb_;
@@ -431,17 +222,6 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   q_min_ = info_.value_range[0];
   double q_span = info_.value_range[1] - info_.value_range[0];
   q_scale_ = q_span > 0 ? 65535.0 / q_span : 0.0;
-  cell_q_.assign(slots * ncells_ * 2, 0);
-
-  VkSamplerCreateInfo sci{VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO};
-  sci.magFilter = VK_FILTER_LINEAR;
-  sci.minFilter = VK_FILTER_LINEAR;
-  sci.mipmapMode = VK_SAMPLER_MIPMAP_MODE_NEAREST;
-  sci.addressModeU = sci.addressModeV = sci.addressModeW = VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE;
-  sci.maxLod = 0;
-  VkSampler smp = VK_NULL_HANDLE;
-  GL_VK(vkCreateSampler(ctx_.device(), &sci, nullptr, &smp));
-  sampler_ = vk::USampler(ctx_.device(), smp);
 
   const VkBufferUsageFlags storage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT |
                                      VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
@@ -451,143 +231,43 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   hash_ = vk::Buffer(ctx_, uint64_t(cfg.hash_size) * 8, storage, true);
   tf_buf_ = vk::Buffer(ctx_, gpu::TF_ENTRIES * 16, VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
   std::memset(tf_buf_.mapped(), 0, gpu::TF_ENTRIES * 16);
-  slot_use_ = vk::Buffer(ctx_, slots * 4, storage, true);
-  std::memset(slot_use_.mapped(), 0, slots * 4);
+  slot_use_ = vk::Buffer(ctx_, uint64_t(slots) * 4, storage, true);
+  std::memset(slot_use_.mapped(), 0, uint64_t(slots) * 4);
   counters_ = vk::Buffer(ctx_, sizeof(gpu::Counters), storage, true);
-  cells_ = vk::Buffer(ctx_, slots * cwords_ * 4, storage, true);
-  std::memset(cells_.mapped(), 0, slots * cwords_ * 4);  // every cell visible (radius 0) until classified
-  size_t staging_bytes = std::min<size_t>(size_t(64) << 20, std::max<size_t>(dev_slot_bytes_, (cfg.pool_mb << 20)));
-  staging_slots_ = std::max<size_t>(1, staging_bytes / dev_slot_bytes_);
-  staging_ = vk::Buffer(ctx_, staging_slots_ * dev_slot_bytes_, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, true);
+  cells_ = vk::Buffer(ctx_, uint64_t(slots) * cwords_ * 4, storage, true);
+  std::memset(cells_.mapped(), 0, uint64_t(slots) * cwords_ * 4);  // every cell visible (radius 0) until classified
 
   create_pipeline();
   // The pipeline of the usual frame (perspective, greedy, unshaded) compiles while the pool is
   // committed and the coarsest level loaded: on CPU drivers compiling takes as long as both.
-  std::future<VkPipeline> usual =
-      std::async(std::launch::async, [this] { return pipeline_for(gpu::FRAME_GREEDY | gpu::FRAME_FRESH); });
+  std::future<VkPipeline> usual = std::async(std::launch::async, [this] {
+    return ctx_.pipelines().get(pipeline_key(gpu::FRAME_GREEDY | gpu::FRAME_FRESH));
+  });
   resize_outputs(1, 1);
 
-  // The pool is cleared, and so committed, at creation: its memory is the budget --pool-mb
-  // names whatever the data (on a GPU it is device memory from the start; on a CPU driver an
-  // untouched allocation would otherwise grow with the working set). The atlas then starts
-  // readable by shaders; uploads move slots in and out of transfer layout.
-  ctx_.run_once([&](VkCommandBuffer cb) {
-    if (buffer_pool_) {
-      vkCmdFillBuffer(cb, pool_buf_.get(), 0, VK_WHOLE_SIZE, 0);
-      vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
-                         VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                         VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_SHADER_READ_BIT);
-      return;
-    }
-    VkImageMemoryBarrier ib{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
-    ib.oldLayout = VK_IMAGE_LAYOUT_UNDEFINED;
-    ib.newLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
-    ib.srcQueueFamilyIndex = ib.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
-    ib.image = atlas_.get();
-    ib.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
-    ib.dstAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
-    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0,
-                         nullptr, 1, &ib);
-    VkClearColorValue zero{};
-    vkCmdClearColorImage(cb, atlas_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, &zero, 1, &ib.subresourceRange);
-    ib.oldLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
-    ib.newLayout = VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL;
-    ib.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
-    ib.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
-    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT,
-                         VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0,
-                         nullptr, 1, &ib);
-  });
   load_coarsest();
   usual.get();
   check_validation("initialisation");
   // The passes after a frame's first resume their rays: that variant compiles in the background.
   // So do, after it, the usual first pass's variant for tiles whose rays meet nothing; one
   // compilation at a time, so that the first image does not wait for the CPU.
-  resume_pipeline_ = std::async(std::launch::async, [this] {
-    pipeline_for(gpu::FRAME_GREEDY);
-    pipeline_for(gpu::FRAME_GREEDY | gpu::FRAME_FRESH | gpu::FRAME_EMPTY);
-  });
+  ctx_.pipelines().prefetch(
+      {pipeline_key(gpu::FRAME_GREEDY), pipeline_key(gpu::FRAME_GREEDY | gpu::FRAME_FRESH | gpu::FRAME_EMPTY)});
 }
 
 VulkanRenderer::~VulkanRenderer() {
-  if (resume_pipeline_.valid()) resume_pipeline_.wait();
-  std::vector<std::future<void>> background;
-  {
-    std::lock_guard<std::mutex> lk(pipe_mu_);
-    background.swap(background_);
-  }
-  for (auto& f : background) f.wait();
   stop_classifier();
-  vkDeviceWaitIdle(ctx_.device());
-}
-
-// What each binding of shaders/gridleap_shared.h is. The TF is a uniform buffer: CPU drivers
-// (lavapipe) gather uniform loads in straight-line SIMD code but loop lane by lane over
-// storage-buffer loads at divergent addresses (docs/bench/render.md: 1.45x per frame).
-static VkDescriptorType binding_type(uint32_t b) {
-  switch (b) {
-    case BIND_FRAME:
-    case BIND_TF: return VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER;
-    case BIND_POOL: return VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
-    case BIND_POOL_BUFFER: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
-    default: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+  {
+    auto lk = pool_->lock();
+    for (uint32_t s : pinned_) pool_->slots_lru().unpin(s);
   }
+  vkDeviceWaitIdle(ctx_.device());
 }
 
 void VulkanRenderer::create_pipeline() {
   VkDevice dev = ctx_.device();
-  VkShaderModuleCreateInfo smi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
-  smi.codeSize = buffer_pool_ ? sizeof(raycast_buffer_spv) : sizeof(raycast_spv);
-  smi.pCode = buffer_pool_ ? raycast_buffer_spv : raycast_spv;
-  // Benchmarks of shader variants load SPIR-V from a file instead of the embedded one.
-  std::vector<uint32_t> file_spv;
-  if (const char* path = std::getenv("GRIDLEAP_VK_SPV"); path && *path) {
-    FILE* f = std::fopen(path, "rb");
-    if (!f) throw Error(std::string("GRIDLEAP_VK_SPV: cannot open ") + path);
-    std::fseek(f, 0, SEEK_END);
-    long n = std::ftell(f);
-    std::fseek(f, 0, SEEK_SET);
-    file_spv.resize(size_t(n) / 4);
-    size_t got = std::fread(file_spv.data(), 4, file_spv.size(), f);
-    std::fclose(f);
-    if (got != file_spv.size() || n % 4 != 0) throw Error(std::string("GRIDLEAP_VK_SPV: short SPIR-V file ") + path);
-    smi.codeSize = file_spv.size() * 4;
-    smi.pCode = file_spv.data();
-  }
-  VkShaderModule sm = VK_NULL_HANDLE;
-  GL_VK(vkCreateShaderModule(dev, &smi, nullptr, &sm));
-  shader_ = vk::UShaderModule(dev, sm);
-
-  std::vector<VkDescriptorSetLayoutBinding> binds;
-  for (uint32_t i = 0; i < BINDING_COUNT; ++i) {
-    VkDescriptorSetLayoutBinding b{};
-    b.binding = i;
-    b.descriptorCount = 1;
-    b.stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
-    b.descriptorType = binding_type(i);
-    // The layout holds both pool bindings; only the mode's one is written (and used).
-    if (i == (buffer_pool_ ? BIND_POOL : BIND_POOL_BUFFER)) continue;
-    binds.push_back(b);
-  }
-  VkDescriptorSetLayoutCreateInfo dli{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
-  dli.bindingCount = uint32_t(binds.size());
-  dli.pBindings = binds.data();
-  VkDescriptorSetLayout dsl = VK_NULL_HANDLE;
-  GL_VK(vkCreateDescriptorSetLayout(dev, &dli, nullptr, &dsl));
-  dsl_ = vk::UDescriptorSetLayout(dev, dsl);
-
-  VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-  pli.setLayoutCount = 1;
-  pli.pSetLayouts = &dsl;
-  VkPushConstantRange pcr{VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(gpu::RaycastPush)};
-  pli.pushConstantRangeCount = 1;
-  pli.pPushConstantRanges = &pcr;
-  VkPipelineLayout pl = VK_NULL_HANDLE;
-  GL_VK(vkCreatePipelineLayout(dev, &pli, nullptr, &pl));
-  playout_ = vk::UPipelineLayout(dev, pl);
-
-
+  playout_ = ctx_.pipelines().layout(buffer_pool_);
+  VkDescriptorSetLayout dsl = ctx_.pipelines().set_layout(buffer_pool_);
   VkDescriptorPoolSize sizes[4] = {{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 2},
                                    {VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1},
                                    {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, BINDING_COUNT},
@@ -606,53 +286,8 @@ void VulkanRenderer::create_pipeline() {
   GL_VK(vkAllocateDescriptorSets(dev, &dai, &dset_));
 }
 
-// One pipeline per combination of frame flags, made when first needed: the flags are a
-// specialisation constant, so code a frame never runs is compiled out. CPU drivers (lavapipe)
-// execute both sides of a divergent branch with lanes masked off; the shading gradient alone,
-// run masked for every sample of an unshaded frame, cost 2.5x (docs/bench/render.md).
-VkPipeline VulkanRenderer::pipeline_for(uint32_t flags) {
-  {
-    std::unique_lock<std::mutex> lk(pipe_mu_);
-    for (;;) {
-      auto it = pipelines_.find(flags);
-      if (it != pipelines_.end()) return it->second.get();
-      if (compiling_.insert(flags).second) break;
-      pipe_cv_.wait(lk);  // another thread compiles it
-    }
-  }
-  // Compiled outside the lock, so that variants compile side by side (the background ones of
-  // the constructor and pipeline_if_ready) and a caller of a compiled one never waits.
-  uint32_t spec[6] = {wg_x_, wg_y_, uint32_t(vf_.bytes), flags, uint32_t(layout_.levels()), uint32_t(b_)};
-  VkSpecializationMapEntry entries[6] = {{0, 0, 4}, {1, 4, 4}, {2, 8, 4}, {3, 12, 4}, {4, 16, 4}, {5, 20, 4}};
-  VkSpecializationInfo si{6u, entries, sizeof(spec), spec};
-  VkComputePipelineCreateInfo cpi{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
-  cpi.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
-  cpi.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
-  cpi.stage.module = shader_.get();
-  cpi.stage.pName = "main";
-  cpi.stage.pSpecializationInfo = &si;
-  cpi.layout = playout_.get();
-  VkPipeline pipe = VK_NULL_HANDLE;
-  VkResult r = vkCreateComputePipelines(ctx_.device(), VK_NULL_HANDLE, 1, &cpi, nullptr, &pipe);
-  std::lock_guard<std::mutex> lk(pipe_mu_);
-  if (r < 0) {
-    compiling_.erase(flags);
-    pipe_cv_.notify_all();
-    vk::throw_vk("vkCreateComputePipelines", r);
-  }
-  vk::UPipeline owned(ctx_.device(), pipe);
-  compiling_.erase(flags);
-  pipe_cv_.notify_all();
-  return pipelines_.emplace(flags, std::move(owned)).first->second.get();
-}
-
-VkPipeline VulkanRenderer::pipeline_if_ready(uint32_t flags) {
-  std::lock_guard<std::mutex> lk(pipe_mu_);
-  auto it = pipelines_.find(flags);
-  if (it != pipelines_.end()) return it->second.get();
-  if (!compiling_.count(flags))
-    background_.push_back(std::async(std::launch::async, [this, flags] { pipeline_for(flags); }));
-  return VK_NULL_HANDLE;
+vk::PipelineKey VulkanRenderer::pipeline_key(uint32_t flags) const {
+  return {buffer_pool_, {wg_x_, wg_y_, uint32_t(vf_.bytes), flags, uint32_t(layout_.levels()), uint32_t(b_)}};
 }
 
 void VulkanRenderer::resize_outputs(int w, int h) {
@@ -691,8 +326,8 @@ void VulkanRenderer::update_descriptors() {
   set_buf(BIND_RAY_LIST, ray_list_);
   set_buf(BIND_TILE_RANGE, tile_range_);
   set_buf(BIND_TILE_LIST, tile_list_);
-  VkDescriptorImageInfo ii{sampler_.get(), atlas_.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
-  VkBufferView pv = pool_view_.get();
+  VkDescriptorImageInfo ii = pool_->image_info();
+  VkBufferView pv = pool_->buffer_view();
   std::vector<VkWriteDescriptorSet> writes;
   for (uint32_t b = 0; b < BINDING_COUNT; ++b) {
     if (b == (buffer_pool_ ? BIND_POOL : BIND_POOL_BUFFER)) continue;
@@ -700,7 +335,7 @@ void VulkanRenderer::update_descriptors() {
     w.dstSet = dset_;
     w.dstBinding = b;
     w.descriptorCount = 1;
-    w.descriptorType = binding_type(b);
+    w.descriptorType = vk::PipelineLibrary::binding_type(b);
     if (b == BIND_POOL) w.pImageInfo = &ii;
     else if (b == BIND_POOL_BUFFER) w.pTexelBufferView = &pv;
     else w.pBufferInfo = &bi[b];
@@ -717,8 +352,45 @@ void VulkanRenderer::load_coarsest() {
     for (int64_t y = 0; y < l.grid[1]; ++y)
       for (int64_t x = 0; x < l.grid[0]; ++x) idx.push_back(layout_.index(L, {x, y, z}));
   PassStats ignored;
-  pool_.begin_round(1);
+  auto lk = pool_->lock();
+  source_id_ = pool_->source_id(src_);
+  sync_pool();
+  pool_->slots_lru().begin_round(2ull * pool_->next_pass_mark() + 2);
   page_in(idx, ignored, true);
+}
+
+void VulkanRenderer::map_slot(uint32_t s, uint32_t i) {
+  uint32_t* pt = pages();
+  auto r = pool_->range(s);
+  learned_[i] = r;
+  if (have_tf_ && cls_.empty(r[0], r[1])) {
+    pt[i] = gpu::PT_EMPTY;
+    return;
+  }
+  pt[i] = resident_word(s);
+  mine_[s] = i;
+}
+
+void VulkanRenderer::sync_pool() {
+  uint32_t* pt = pages();
+  BrickPool& lru = pool_->slots_lru();
+  std::vector<uint32_t> fresh;
+  for (uint32_t s = 0; s < pool_->slots(); ++s) {
+    uint64_t g = pool_->generation(s);
+    if (g == seen_[s]) continue;
+    seen_[s] = g;
+    if (mine_[s] != BrickPool::kNone) {
+      pt[mine_[s]] = gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY;
+      mine_[s] = BrickPool::kNone;
+    }
+    uint64_t k = lru.brick_of(s);
+    if (k == BrickPool::kNoKey || DevicePool::source_of(k) != source_id_) continue;
+    uint32_t i = DevicePool::brick_of_key(k);
+    if (flag_of(pt[i]) != gpu::PT_MISSING) continue;
+    map_slot(s, i);
+    if (mine_[s] == i) fresh.push_back(s);
+  }
+  workers_.parallel_for(fresh.size(), [&](size_t j) { write_cell_bits(fresh[j]); });
 }
 
 void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin) {
@@ -729,6 +401,16 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
   for (uint32_t i : indices) {
     uint32_t w = pt[i];
     if (!pin && flag_of(w) != gpu::PT_MISSING) continue;
+    // In the pool already (its other users loaded it): mapped, not read again.
+    if (uint32_t have = pool_->find(DevicePool::key(source_id_, i)); have != BrickPool::kNone) {
+      if (pin) {
+        pool_->slots_lru().pin(have);
+        pinned_.push_back(have);
+      }
+      map_slot(have, i);
+      if (mine_[have] == i) write_cell_bits(have);
+      continue;
+    }
     if (!pin && have_tf_) {
       std::optional<std::array<double, 2>> r;
       if (auto it = learned_.find(i); it != learned_.end()) {
@@ -753,12 +435,13 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
 
   CacheStats c0 = src_->cache_stats();
   double read_wall = 0;
-  for (size_t base = 0; base < todo.size(); base += staging_slots_) {
-    size_t n = std::min(staging_slots_, todo.size() - base);
+  const size_t staging_slots = pool_->staging_slots();
+  for (size_t base = 0; base < todo.size(); base += staging_slots) {
+    size_t n = std::min(staging_slots, todo.size() - base);
     std::vector<std::array<float, 2>> ranges(n);
     std::vector<uint16_t> cellq(n * ncells_ * 2);
     auto t_read = Clock::now();
-    uint8_t* stage = staging_.as<uint8_t>();
+    uint8_t* stage = pool_->staging();
     workers_.parallel_for(n, [&](size_t j) {
       int L;
       Dims3 bk;
@@ -778,9 +461,9 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
     read_wall += ms_since(t_read);
 
     auto t_up = Clock::now();
-    std::vector<VkBufferImageCopy> regions;
-    std::vector<VkBufferCopy> buffer_regions;
+    std::vector<std::pair<size_t, uint32_t>> copies;
     std::vector<std::pair<uint32_t, uint32_t>> words;
+    std::vector<uint32_t> cells_todo;
     bool full = false;
     for (size_t j = 0; j < n; ++j) {
       uint32_t i = todo[base + j];
@@ -790,59 +473,35 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
         words.push_back({i, gpu::PT_EMPTY});
         continue;
       }
-      uint32_t evicted = BrickPool::kNone;
-      uint32_t slot = pool_.allocate(i, &evicted);
+      uint64_t evicted = BrickPool::kNoKey;
+      uint32_t slot = pool_->allocate(DevicePool::key(source_id_, i), &evicted);
       if (slot == BrickPool::kNone) {  // every slot left is needed by this pass
         full = true;
         continue;
       }
-      if (evicted != BrickPool::kNone) {
-        pt[evicted] = gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY;
-        ++ps.bricks_evicted;
+      // The slot's last brick: this renderer's page table lets go of it now, other renderers'
+      // when they see the slot's new generation (sync_pool).
+      if (evicted != BrickPool::kNoKey) ++ps.bricks_evicted;
+      if (mine_[slot] != BrickPool::kNone) {
+        pt[mine_[slot]] = gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY;
+        mine_[slot] = BrickPool::kNone;
       }
-      if (pin) pool_.pin(slot);
-      slot_range_[slot] = ranges[j];
-      std::copy_n(cellq.data() + j * ncells_ * 2, ncells_ * 2, cell_q_.data() + size_t(slot) * ncells_ * 2);
-      write_cell_bits(slot);
-      buffer_regions.push_back({j * dev_slot_bytes_, uint64_t(slot) * dev_slot_bytes_, dev_slot_bytes_});
-      VkBufferImageCopy r{};
-      r.bufferOffset = j * dev_slot_bytes_;
-      r.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
-      r.imageOffset = {int32_t(slot % px_) * S_, int32_t((slot / px_) % py_) * S_, int32_t(slot / (px_ * py_)) * S_};
-      r.imageExtent = {uint32_t(S_), uint32_t(S_), uint32_t(S_)};
-      regions.push_back(r);
+      if (pin) {
+        pool_->slots_lru().pin(slot);
+        pinned_.push_back(slot);
+      }
+      pool_->set_contents(slot, ranges[j], cellq.data() + j * ncells_ * 2);
+      seen_[slot] = pool_->generation(slot);
+      copies.push_back({j, slot});
+      if (!empty) {
+        mine_[slot] = i;
+        cells_todo.push_back(slot);
+      }
       words.push_back({i, empty ? gpu::PT_EMPTY : resident_word(slot)});
       ++ps.bricks_loaded;
     }
-    if (!regions.empty() && buffer_pool_) {
-      ctx_.run_once([&](VkCommandBuffer cb) {
-        vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT,
-                           VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT);
-        vkCmdCopyBuffer(cb, staging_.get(), pool_buf_.get(), uint32_t(buffer_regions.size()), buffer_regions.data());
-        vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
-                           VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
-      });
-    } else if (!regions.empty()) {
-      ctx_.run_once([&](VkCommandBuffer cb) {
-        VkImageMemoryBarrier ib{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
-        ib.oldLayout = VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL;
-        ib.newLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
-        ib.srcQueueFamilyIndex = ib.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
-        ib.image = atlas_.get();
-        ib.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
-        ib.srcAccessMask = VK_ACCESS_SHADER_READ_BIT;
-        ib.dstAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
-        vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0,
-                             nullptr, 1, &ib);
-        vkCmdCopyBufferToImage(cb, staging_.get(), atlas_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
-                               uint32_t(regions.size()), regions.data());
-        std::swap(ib.oldLayout, ib.newLayout);
-        ib.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
-        ib.dstAccessMask = VK_ACCESS_SHADER_READ_BIT;
-        vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 0, nullptr, 0,
-                             nullptr, 1, &ib);
-      });
-    }
+    pool_->upload(copies);
+    for (uint32_t slot : cells_todo) write_cell_bits(slot);
     for (auto [i, w] : words) pt[i] = w;
     ps.upload_ms += ms_since(t_up);
     if (full) break;
@@ -863,7 +522,7 @@ void VulkanRenderer::write_cell_bits(uint32_t slot) {
   uint32_t* w = cells_.as<uint32_t>() + size_t(slot) * cwords_;
   std::fill(w, w + cwords_, 0u);
   if (!have_tf_) return;  // radius 0: every cell visible
-  const uint16_t* q = cell_q_.data() + size_t(slot) * ncells_ * 2;
+  const uint16_t* q = pool_->cells_q(slot);
   double step = q_scale_ > 0 ? 1.0 / q_scale_ : 0.0;
   std::vector<uint8_t> vis(ncells_);
   for (size_t c = 0; c < ncells_; ++c) vis[c] = cls_.visible(q_min_ + q[2 * c] * step, q_min_ + q[2 * c + 1] * step);
@@ -887,32 +546,30 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
   cls_.set(tf, tf.effective_range(info_.value_range));
   have_tf_ = true;
 
-  // Resident bricks and those read before are classified here from their known ranges (bounded
-  // by what was loaded); everything else becomes missing until the background pass or a
-  // request classifies it.
+  // Bricks in the pool and those read before are classified here from their known ranges
+  // (bounded by what was loaded); everything else becomes missing until the background pass or
+  // a request classifies it. Slots are never released: other renderers may use them.
   uint32_t* pt = pages();
   uint64_t total = layout_.total();
-  for (uint64_t i = 0; i < total; ++i)
-    if (flag_of(pt[i]) != gpu::PT_RESIDENT) pt[i] = gpu::PT_MISSING;
-  for (uint32_t s = 0; s < pool_.slots(); ++s) {
-    uint32_t i = pool_.brick_of(s);
-    if (i == BrickPool::kNone) continue;
-    bool empty = cls_.empty(slot_range_[s][0], slot_range_[s][1]);
-    if (pool_.pinned(s)) {
-      pt[i] = empty ? gpu::PT_EMPTY : resident_word(s);
-    } else if (empty) {
-      pool_.release(s);
-      pt[i] = gpu::PT_EMPTY;
+  std::fill(pt, pt + total, gpu::PT_MISSING);
+  std::fill(mine_.begin(), mine_.end(), BrickPool::kNone);
+  {
+    auto lk = pool_->lock();
+    BrickPool& lru = pool_->slots_lru();
+    for (uint32_t s = 0; s < pool_->slots(); ++s) {
+      seen_[s] = pool_->generation(s);
+      uint64_t k = lru.brick_of(s);
+      if (k != BrickPool::kNoKey && DevicePool::source_of(k) == source_id_) map_slot(s, DevicePool::brick_of_key(k));
     }
+    for (const auto& [i, rg] : learned_)
+      if (flag_of(pt[i]) == gpu::PT_MISSING)
+        pt[i] = cls_.empty(rg[0], rg[1]) ? gpu::PT_EMPTY : (gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY);
+    // Each slot's cell radii are a small distance transform: spread over the workers.
+    std::vector<uint32_t> occupied;
+    for (uint32_t s = 0; s < pool_->slots(); ++s)
+      if (mine_[s] != BrickPool::kNone) occupied.push_back(s);
+    workers_.parallel_for(occupied.size(), [&](size_t j) { write_cell_bits(occupied[j]); });
   }
-  for (const auto& [i, rg] : learned_)
-    if (flag_of(pt[i]) == gpu::PT_MISSING)
-      pt[i] = cls_.empty(rg[0], rg[1]) ? gpu::PT_EMPTY : (gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY);
-  // Each slot's cell radii are a small distance transform: spread over the workers.
-  std::vector<uint32_t> occupied;
-  for (uint32_t s = 0; s < pool_.slots(); ++s)
-    if (pool_.brick_of(s) != BrickPool::kNone) occupied.push_back(s);
-  workers_.parallel_for(occupied.size(), [&](size_t j) { write_cell_bits(occupied[j]); });
 
   // Sources whose ranges are known without reading (a store's index) get a background pass,
   // coarsest level first; procedural ones are classified as their bricks arrive.
@@ -1035,13 +692,15 @@ void VulkanRenderer::write_uniforms(int rw, int rh) {
   u.up = {float(cf.u.x), float(cf.u.y), float(cf.u.z), float(cam_.height)};
   u.half_size = {float(geo.half.x), float(geo.half.y), float(geo.half.z), float(geo.delta)};
   u.params = {float(p_.step), float(p_.ert), float(lod_param()), 0};
-  auto r = cls_.tf.effective_range(info_.value_range);
+  auto r = cls_.tf().effective_range(info_.value_range);
   double span = r[1] - r[0];
   double vs = span != 0 ? vf_.scale / span : 0.0, vo = span != 0 ? (vf_.offset - r[0]) / span : 0.0;
   double data_span = info_.value_range[1] - info_.value_range[0];
   u.value_map = {float(vs), float(vo), float(1e-6 * std::abs(data_span) / vf_.scale), 0};
-  u.pool_inv = {1.0f / float(px_ * S_), 1.0f / float(py_ * S_), 1.0f / float(pz_ * S_), 0};
-  u.pool_slots = {int32_t(px_), int32_t(py_), int32_t(pz_), S_};
+  auto inv = pool_->atlas_inv();
+  auto per_axis = pool_->atlas_slots();
+  u.pool_inv = {inv[0], inv[1], inv[2], 0};
+  u.pool_slots = {int32_t(per_axis[0]), int32_t(per_axis[1]), int32_t(per_axis[2]), S_};
   // A preview's rays are those of a frame rw x rh with the same camera; the level of detail
   // stays the frame's, so that its requests are the bricks the full-size passes need.
   u.image = {uint32_t(rw), uint32_t(rh), frame_flags(), 2 * pass_counter_};
@@ -1119,7 +778,9 @@ bool VulkanRenderer::pass(PassStats* stats) {
   if (!frame_started_) throw UsageError("pass() before begin_frame()");
   auto t_total = Clock::now();
   PassStats ps;
-  ++pass_counter_;
+  auto pool_lock = pool_->lock();  // held to the end of the pass: no slot it samples is evicted
+  pass_counter_ = pool_->next_pass_mark();
+  sync_pool();
   auto t_cls = Clock::now();
   if (reset_rays_) {
     // A frame's first pass gives the background classification a moment (most stores are
@@ -1136,7 +797,7 @@ bool VulkanRenderer::pass(PassStats* stats) {
   if (!pending_.empty()) {
     // Slots filled in this round are marked past every use mark of the pass that asked for
     // them, so they stay.
-    pool_.begin_round(pending_mark_ + 2);
+    pool_->slots_lru().begin_round(pending_mark_ + 2);
     page_in(std::move(pending_), ps, false);
     pending_.clear();
     check_validation("paging");
@@ -1156,13 +817,13 @@ bool VulkanRenderer::pass(PassStats* stats) {
     ps.bounds_ms = ms_since(t_b);
   }
   write_uniforms(rw, rh);
-  VkPipeline pipe = pipeline_for(flags);
+  VkPipeline pipe = ctx_.pipelines().get(pipeline_key(flags));
   uint32_t wg = wg_x_ * wg_y_;
   // A first pass runs its tiles from tile_list: those whose rays meet something with the
   // march, the others with a variant that has none (until that variant is compiled, the march
   // takes them too: their rays stop at once).
   bool by_tiles = fresh && wg_x_ == gpu::RAY_TILE && wg_y_ == gpu::RAY_TILE;
-  VkPipeline pipe_empty = by_tiles && tiles_empty_ > 0 ? pipeline_if_ready(flags | gpu::FRAME_EMPTY) : VK_NULL_HANDLE;
+  VkPipeline pipe_empty = by_tiles && tiles_empty_ > 0 ? ctx_.pipelines().get_if_ready(pipeline_key(flags | gpu::FRAME_EMPTY)) : VK_NULL_HANDLE;
   uint32_t live_tiles = pipe_empty ? tiles_live_ : tiles_live_ + tiles_empty_;
 
   auto t_ray = Clock::now();
@@ -1173,15 +834,15 @@ bool VulkanRenderer::pass(PassStats* stats) {
                        VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
                        VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT);
     vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
-    vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_.get(), 0, 1, &dset_, 0, nullptr);
+    vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_, 0, 1, &dset_, 0, nullptr);
     gpu::RaycastPush push{0};
-    vkCmdPushConstants(cb, playout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+    vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
     if (by_tiles) {
       if (live_tiles > 0) vkCmdDispatch(cb, live_tiles, 1, 1);
       if (pipe_empty) {
         vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe_empty);
         push.tile_base = tiles_live_;
-        vkCmdPushConstants(cb, playout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+        vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
         vkCmdDispatch(cb, tiles_empty_, 1, 1);
       }
     } else if (fresh)
@@ -1227,9 +888,9 @@ bool VulkanRenderer::pass(PassStats* stats) {
   ps.bricks_requested = keys.size();
   const uint32_t* use = slot_use_.as<uint32_t>();
   uint64_t mark = 2ull * pass_counter_;
-  for (uint32_t s = 0; s < pool_.slots(); ++s) {
+  for (uint32_t s = 0; s < pool_->slots(); ++s) {
     if (use[s] >= mark) ++ps.working_set_bricks;
-    pool_.touch(s, use[s]);
+    pool_->slots_lru().touch(s, use[s]);
   }
   // Brick data bytes (what the paper counts), not the buffer pool's corner records.
   ps.working_set_bytes = ps.working_set_bricks * slot_bytes_;

@@ -177,10 +177,13 @@ TEST(VulkanFrame, DebugViewsAndLayers) {
 // adaptive or full resolution, and once the variants without a march have compiled.
 TEST(VulkanFrame, RayRangesChangeNothing) {
   auto src = std::make_shared<MemorySource>(Dims3{56, 44, 40}, std::array<double, 3>{1, 1, 1.25}, blobs, true, 16);
+  // Pools of their own (another budget), so that each renderer's first passes page the same.
+  RendererConfig other = vcfg(16);
+  other.pool_mb += 1;
   ASSERT_EQ(setenv("GRIDLEAP_VK_RAY_BOUNDS", "0", 1), 0);
   auto plain = make_vulkan_renderer(src, vcfg(16));
   ASSERT_EQ(unsetenv("GRIDLEAP_VK_RAY_BOUNDS"), 0);
-  auto bounded = make_vulkan_renderer(src, vcfg(16));
+  auto bounded = make_vulkan_renderer(src, other);
   Camera near = persp(), far = persp(), orth = persp();
   far.eye = {2.6, 1.2, -2.4};
   orth.projection = Projection::Orthographic;

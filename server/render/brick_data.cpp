@@ -1,0 +1,127 @@
+#include "render/brick_data.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "gridleap_shared.h"
+
+namespace gridleap {
+namespace {
+
+template <typename T>
+void expand_corners(const void* in, int S, void* out) {
+  const T* v = static_cast<const T*>(in);
+  T* o = static_cast<T*>(out);
+  auto at = [&](int x, int y, int z) { return v[size_t(x) + size_t(S) * (size_t(y) + size_t(S) * size_t(z))]; };
+  for (int z = 0; z < S; ++z) {
+    for (int y = 0; y < S; ++y) {
+      int y1 = std::min(y + 1, S - 1);
+      for (int x = 0; x < S; ++x, o += 4) {
+        int x1 = std::min(x + 1, S - 1);
+        o[0] = at(x, y, z), o[1] = at(x1, y, z), o[2] = at(x, y1, z), o[3] = at(x1, y1, z);
+      }
+    }
+  }
+}
+
+template <typename T>
+std::array<float, 2> minmax_of(const void* p, size_t n) {
+  const T* v = static_cast<const T*>(p);
+  T lo = v[0], hi = v[0];
+  for (size_t i = 1; i < n; ++i) {
+    lo = std::min(lo, v[i]);
+    hi = std::max(hi, v[i]);
+  }
+  return {float(lo), float(hi)};
+}
+
+// Value ranges of the CELL^3 cells of a slot's brick (S^3 voxels, GHOST ghosts per side),
+// quantised conservatively to 16 bits over [vmin, vmin + 65535 / vscale]: cell c of an axis
+// covers the local voxels [CELL*c - 1, CELL*c + CELL + 1], everything a sample inside it
+// interpolates plus one voxel of slack. Separable: rows, then planes, then columns.
+template <typename T>
+void cell_ranges_of(const void* p, int S, int cb, double vmin, double vscale, uint16_t* out) {
+  const T* v = static_cast<const T*>(p);
+  auto first = [](int c) { return int(gpu::CELL) * c + int(gpu::GHOST) - 1; };
+  auto last = [](int c) { return int(gpu::CELL) * c + int(gpu::CELL) + 1 + int(gpu::GHOST); };
+  std::vector<float> rlo(size_t(S) * S * cb), rhi(rlo.size());  // [z][y][cx]
+  for (int z = 0; z < S; ++z)
+    for (int y = 0; y < S; ++y) {
+      const T* row = v + (size_t(z) * S + y) * S;
+      for (int c = 0; c < cb; ++c) {
+        T lo = row[first(c)], hi = lo;
+        for (int x = first(c) + 1; x <= last(c); ++x) lo = std::min(lo, row[x]), hi = std::max(hi, row[x]);
+        rlo[(size_t(z) * S + y) * cb + c] = float(lo);
+        rhi[(size_t(z) * S + y) * cb + c] = float(hi);
+      }
+    }
+  std::vector<float> plo(size_t(S) * cb * cb), phi(plo.size());  // [z][cy][cx]
+  for (int z = 0; z < S; ++z)
+    for (int cy = 0; cy < cb; ++cy)
+      for (int cx = 0; cx < cb; ++cx) {
+        float lo = rlo[(size_t(z) * S + first(cy)) * cb + cx], hi = rhi[(size_t(z) * S + first(cy)) * cb + cx];
+        for (int y = first(cy) + 1; y <= last(cy); ++y) {
+          lo = std::min(lo, rlo[(size_t(z) * S + y) * cb + cx]);
+          hi = std::max(hi, rhi[(size_t(z) * S + y) * cb + cx]);
+        }
+        plo[(size_t(z) * cb + cy) * cb + cx] = lo;
+        phi[(size_t(z) * cb + cy) * cb + cx] = hi;
+      }
+  for (int cz = 0; cz < cb; ++cz)
+    for (int cy = 0; cy < cb; ++cy)
+      for (int cx = 0; cx < cb; ++cx) {
+        float lo = plo[(size_t(first(cz)) * cb + cy) * cb + cx], hi = phi[(size_t(first(cz)) * cb + cy) * cb + cx];
+        for (int z = first(cz) + 1; z <= last(cz); ++z) {
+          lo = std::min(lo, plo[(size_t(z) * cb + cy) * cb + cx]);
+          hi = std::max(hi, phi[(size_t(z) * cb + cy) * cb + cx]);
+        }
+        double qlo = std::floor((double(lo) - vmin) * vscale), qhi = std::ceil((double(hi) - vmin) * vscale);
+        size_t c = (size_t(cz) * cb + cy) * cb + cx;
+        out[2 * c] = uint16_t(std::clamp(qlo, 0.0, 65535.0));
+        out[2 * c + 1] = uint16_t(std::clamp(qhi, 0.0, 65535.0));
+      }
+}
+
+}  // namespace
+
+// Native types go to the atlas unconverted except int16, shifted to uint16 so that UNORM maps
+// every value exactly (SNORM would fold -32768 onto -32767).
+VoxelFormat voxel_format(DType t) {
+  switch (t) {
+    case DType::U8: return {VK_FORMAT_R8_UNORM, 1, 255.0, 0.0};
+    case DType::U16: return {VK_FORMAT_R16_UNORM, 2, 65535.0, 0.0};
+    case DType::I16: return {VK_FORMAT_R16_UNORM, 2, 65535.0, -32768.0};
+    case DType::F32: return {VK_FORMAT_R32_SFLOAT, 4, 1.0, 0.0};
+  }
+  return {VK_FORMAT_R8_UNORM, 1, 255.0, 0.0};
+}
+
+void expand_corners(size_t bytes, const void* in, int S, void* out) {
+  switch (bytes) {
+    case 1: return expand_corners<uint8_t>(in, S, out);
+    case 2: return expand_corners<uint16_t>(in, S, out);
+    default: return expand_corners<uint32_t>(in, S, out);
+  }
+}
+
+std::array<float, 2> brick_minmax(DType t, const void* p, size_t n) {
+  switch (t) {
+    case DType::U8: return minmax_of<uint8_t>(p, n);
+    case DType::U16: return minmax_of<uint16_t>(p, n);
+    case DType::I16: return minmax_of<int16_t>(p, n);
+    case DType::F32: return minmax_of<float>(p, n);
+  }
+  return {0, 0};
+}
+
+void cell_ranges(DType t, const void* p, int S, int cb, double vmin, double vscale, uint16_t* out) {
+  switch (t) {
+    case DType::U8: return cell_ranges_of<uint8_t>(p, S, cb, vmin, vscale, out);
+    case DType::U16: return cell_ranges_of<uint16_t>(p, S, cb, vmin, vscale, out);
+    case DType::I16: return cell_ranges_of<int16_t>(p, S, cb, vmin, vscale, out);
+    case DType::F32: return cell_ranges_of<float>(p, S, cb, vmin, vscale, out);
+  }
+}
+
+}  // namespace gridleap

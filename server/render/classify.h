@@ -1,0 +1,31 @@
+#pragma once
+// Emptiness of value ranges under a transfer function (design reference section 3.3), judged on
+// the baked table the shader reads. CPU-only (tests need no GPU).
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "core/tf.h"
+
+namespace gridleap {
+
+// A sample of value s reads table entry round(x), x = s (TF_ENTRIES - 1), which lies between
+// floor(x) and ceil(x). The test widens [x0, x1] by 1e-3 entries for the shader's float
+// rounding, except at an end the range clamps to: values at or below the TF's low end map to
+// exactly 0 there too, so a zero background next to a ramp starting at 0 stays empty.
+class Classify {
+ public:
+  // tf over the value range [range[0], range[1]] (the TF's effective range).
+  void set(const TransferFunction& tf, std::array<double, 2> range);
+  bool visible(double vmin, double vmax) const;
+  bool empty(double vmin, double vmax) const { return !visible(vmin, vmax); }
+  const TransferFunction& tf() const { return tf_; }
+
+ private:
+  double norm(double v) const { return hi_ > lo_ ? (v - lo_) / (hi_ - lo_) : 0.0; }
+  TransferFunction tf_;
+  double lo_ = 0, hi_ = 1;
+  std::vector<uint32_t> nonzero_;  // [i]: entries before i with non-zero opacity (TF_ENTRIES + 1)
+};
+
+}  // namespace gridleap

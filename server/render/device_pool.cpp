@@ -1,0 +1,280 @@
+#include "render/device_pool.h"
+
+// Vulkan structs are zero-filled by `T x{sType}`; the rest of their fields are set by name.
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <tuple>
+
+#include "core/error.h"
+#include "gridleap_shared.h"
+
+namespace gridleap {
+namespace {
+
+VkFormat record_format(size_t value_bytes) {
+  return value_bytes == 1 ? VK_FORMAT_R32_UINT : value_bytes == 2 ? VK_FORMAT_R32G32_UINT : VK_FORMAT_R32G32B32A32_UINT;
+}
+
+uint64_t slot_voxels(int brick) {
+  uint64_t S = uint64_t(brick) + 2 * gpu::GHOST;
+  return S * S * S;
+}
+
+// Whether a texel-buffer pool of the budget fits the device (its texel limit, the record format).
+bool buffer_fits(const vk::Context& ctx, const DevicePoolSpec& s) {
+  VkFormatProperties rfp;
+  vkGetPhysicalDeviceFormatProperties(ctx.physical(), record_format(s.value_bytes), &rfp);
+  uint64_t slot_bytes = 4 * slot_voxels(s.brick) * s.value_bytes;
+  uint64_t slots = std::max<uint64_t>(1, (s.budget_mb << 20) / slot_bytes);
+  return slots * slot_voxels(s.brick) <= ctx.props().limits.maxTexelBufferElements &&
+         (rfp.bufferFeatures & VK_FORMAT_FEATURE_UNIFORM_TEXEL_BUFFER_BIT) != 0;
+}
+
+// The process's pools, held weakly: a pool lives while a renderer uses it.
+struct PoolRegistry {
+  std::mutex mu;
+  std::map<std::pair<const vk::Context*, DevicePoolSpec>, std::weak_ptr<DevicePool>> pools;
+};
+PoolRegistry g_pools;
+
+}  // namespace
+
+std::shared_ptr<DevicePool> DevicePool::shared(const std::shared_ptr<vk::Context>& ctx, DevicePoolSpec spec) {
+  // CPU drivers filter textures in software, several times slower than reading a buffer
+  // (docs/bench/render.md): there the pool is a uniform texel buffer when it fits the device's
+  // texel limit (128 M texels on lavapipe: 512 MiB of uint8 records, against 128 MiB for a storage
+  // buffer, and as fast). Its slots hold 2x2-corner records, so a budget holds 4x fewer bricks.
+  bool fits = buffer_fits(*ctx, spec);
+  if (spec.layout == PoolLayout::Auto)
+    spec.layout = ctx->props().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU && fits ? PoolLayout::TexelBuffer : PoolLayout::Atlas;
+  if (spec.layout == PoolLayout::TexelBuffer && !fits)
+    throw UsageError("pool_layout buffer: pool_mb " + std::to_string(spec.budget_mb) +
+                     " exceeds the device's texel buffer limit (" +
+                     std::to_string(ctx->props().limits.maxTexelBufferElements) + " texels)");
+  std::lock_guard<std::mutex> lk(g_pools.mu);
+  auto& w = g_pools.pools[{ctx.get(), spec}];
+  if (auto p = w.lock()) return p;
+  auto p = std::make_shared<DevicePool>(ctx, spec);
+  w = p;
+  return p;
+}
+
+DevicePool::DevicePool(std::shared_ptr<vk::Context> ctxp, const DevicePoolSpec& spec) : ctx_(std::move(ctxp)) {
+  vk::Context& ctx = *ctx_;
+  GL_CHECK(spec.layout != PoolLayout::Auto);
+  buffer_ = spec.layout == PoolLayout::TexelBuffer;
+  S_ = spec.brick + 2 * int(gpu::GHOST);
+  data_slot_bytes_ = slot_voxels(spec.brick) * spec.value_bytes;
+  dev_slot_bytes_ = buffer_ ? 4 * data_slot_bytes_ : data_slot_bytes_;
+  if (!buffer_) {
+    VkFormatProperties fp;
+    vkGetPhysicalDeviceFormatProperties(ctx.physical(), spec.format, &fp);
+    VkFormatFeatureFlags need = VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT |
+                                VK_FORMAT_FEATURE_SAMPLED_IMAGE_FILTER_LINEAR_BIT | VK_FORMAT_FEATURE_TRANSFER_DST_BIT;
+    if ((fp.optimalTilingFeatures & need) != need)
+      throw Error(std::string("vulkan: device ") + ctx.choice().name + " cannot filter " +
+                  std::to_string(spec.value_bytes) + "-byte values in 3D images linearly");
+  }
+  const auto& lim = ctx.props().limits;
+  uint64_t want = std::max<uint64_t>(1, (spec.budget_mb << 20) / dev_slot_bytes_);
+  uint32_t max_per_axis = lim.maxImageDimension3D / uint32_t(S_);
+  if (max_per_axis == 0) throw Error("vulkan: 3D images too small for bricks of " + std::to_string(spec.brick));
+  uint64_t n = 0;
+  if (buffer_) {
+    // Slot s is at texel s * S^3: only the count matters (the uniforms still name a grid).
+    px_ = std::min<uint32_t>(max_per_axis, uint32_t(std::ceil(std::cbrt(double(want)))));
+    py_ = std::min<uint32_t>(max_per_axis, uint32_t((want + px_ - 1) / px_));
+    py_ = std::min(py_, px_);
+    pz_ = std::min<uint32_t>(max_per_axis, uint32_t((want + uint64_t(px_) * py_ - 1) / (uint64_t(px_) * py_)));
+    n = std::min<uint64_t>(want, uint64_t(px_) * py_ * pz_);
+  } else {
+    // The atlas's extents are powers of two, so that a normalised coordinate (texel / extent) is
+    // exact and, with the shader's positions snapped to 1/256 texel, a sample reads the same
+    // value whichever slot its brick is in (a converged frame does not depend on the pool's
+    // history). The largest such atlas within the budget, as cubic as possible.
+    uint64_t texels = std::max<uint64_t>(1, (spec.budget_mb << 20) / spec.value_bytes);
+    uint32_t max_d = 1;
+    while (max_d * 2 <= lim.maxImageDimension3D) max_d *= 2;
+    uint32_t min_d = 1;
+    while (min_d < uint32_t(S_)) min_d *= 2;
+    std::array<uint32_t, 3> d{min_d, min_d, min_d};
+    for (bool grew = true; grew;) {
+      grew = false;
+      int a = d[0] <= d[1] && d[0] <= d[2] ? 0 : d[1] <= d[2] ? 1 : 2;
+      for (int t = 0; t < 3 && !grew; ++t, a = (a + 1) % 3)
+        if (d[a] < max_d && uint64_t(d[0]) * d[1] * d[2] * 2 <= texels) {
+          d[a] *= 2;
+          grew = true;
+        }
+    }
+    extent_ = d;
+    px_ = d[0] / uint32_t(S_);
+    py_ = d[1] / uint32_t(S_);
+    pz_ = d[2] / uint32_t(S_);
+    n = uint64_t(px_) * py_ * pz_;
+  }
+
+  if (buffer_) {
+    pool_buf_ = vk::Buffer(ctx, n * dev_slot_bytes_,
+                           VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, false);
+    VkBufferViewCreateInfo bvi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
+    bvi.buffer = pool_buf_.get();
+    bvi.format = record_format(spec.value_bytes);
+    bvi.range = VK_WHOLE_SIZE;
+    VkBufferView bv = VK_NULL_HANDLE;
+    GL_VK(vkCreateBufferView(ctx.device(), &bvi, nullptr, &bv));
+    pool_view_ = vk::UBufferView(ctx.device(), bv);
+  } else {
+    atlas_ = vk::Image3D(ctx, spec.format, extent_[0], extent_[1], extent_[2]);
+  }
+  VkSamplerCreateInfo sci{VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO};
+  sci.magFilter = VK_FILTER_LINEAR;
+  sci.minFilter = VK_FILTER_LINEAR;
+  sci.mipmapMode = VK_SAMPLER_MIPMAP_MODE_NEAREST;
+  sci.addressModeU = sci.addressModeV = sci.addressModeW = VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE;
+  sci.maxLod = 0;
+  VkSampler smp = VK_NULL_HANDLE;
+  GL_VK(vkCreateSampler(ctx.device(), &sci, nullptr, &smp));
+  sampler_ = vk::USampler(ctx.device(), smp);
+
+  slots_ = BrickPool(uint32_t(n));
+  range_.assign(n, {0, 0});
+  GL_CHECK(spec.brick % int(gpu::CELL) == 0);
+  int cb = spec.brick / int(gpu::CELL);
+  ncells_ = size_t(cb) * cb * cb;
+  cell_q_.assign(n * ncells_ * 2, 0);
+  gen_.assign(n, 0);
+  size_t staging_bytes = std::min<size_t>(size_t(64) << 20, std::max<size_t>(dev_slot_bytes_, spec.budget_mb << 20));
+  staging_slots_ = std::max<size_t>(1, staging_bytes / dev_slot_bytes_);
+  staging_ = vk::Buffer(ctx, staging_slots_ * dev_slot_bytes_, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, true);
+
+  // The pool is cleared, and so committed, at creation: its memory is the budget whatever the
+  // data (on a GPU it is device memory from the start; on a CPU driver an untouched allocation
+  // would otherwise grow with the working set). The atlas then starts readable by shaders;
+  // uploads move it in and out of transfer layout.
+  ctx.run_once([&](VkCommandBuffer cb) {
+    if (buffer_) {
+      vkCmdFillBuffer(cb, pool_buf_.get(), 0, VK_WHOLE_SIZE, 0);
+      vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
+                         VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                         VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_SHADER_READ_BIT);
+      return;
+    }
+    VkImageMemoryBarrier ib{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
+    ib.oldLayout = VK_IMAGE_LAYOUT_UNDEFINED;
+    ib.newLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
+    ib.srcQueueFamilyIndex = ib.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    ib.image = atlas_.get();
+    ib.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
+    ib.dstAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0,
+                         nullptr, 1, &ib);
+    VkClearColorValue zero{};
+    vkCmdClearColorImage(cb, atlas_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, &zero, 1, &ib.subresourceRange);
+    ib.oldLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
+    ib.newLayout = VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL;
+    ib.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    ib.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT,
+                         VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0,
+                         nullptr, 1, &ib);
+  });
+}
+
+std::array<float, 3> DevicePool::atlas_inv() const {
+  return {1.0f / float(extent_[0]), 1.0f / float(extent_[1]), 1.0f / float(extent_[2])};
+}
+
+uint32_t DevicePool::source_id(const std::shared_ptr<BrickSource>& src) {
+  for (uint32_t i = 0; i < sources_.size(); ++i)
+    if (auto s = sources_[i].lock(); s && s == src) return i;
+  // A source no one holds any more leaves slots nobody maps: they go first when space is needed.
+  for (uint32_t i = 0; i < sources_.size(); ++i)
+    if (sources_[i].expired()) {
+      for (uint32_t s = 0; s < slots(); ++s)
+        if (slots_.brick_of(s) != BrickPool::kNoKey && source_of(slots_.brick_of(s)) == i) {
+          where_.erase(slots_.brick_of(s));
+          slots_.release(s);
+          gen_[s] = next_gen_++;
+        }
+      sources_[i] = src;
+      return i;
+    }
+  sources_.push_back(src);
+  return uint32_t(sources_.size() - 1);
+}
+
+uint32_t DevicePool::find(uint64_t key) const {
+  auto it = where_.find(key);
+  return it == where_.end() ? BrickPool::kNone : it->second;
+}
+
+uint32_t DevicePool::allocate(uint64_t key, uint64_t* evicted) {
+  uint32_t s = slots_.allocate(key, evicted);
+  if (s == BrickPool::kNone) return s;
+  if (*evicted != BrickPool::kNoKey) where_.erase(*evicted);
+  where_[key] = s;
+  gen_[s] = next_gen_++;
+  return s;
+}
+
+void DevicePool::set_contents(uint32_t slot, std::array<float, 2> range, const uint16_t* cells_q) {
+  range_[slot] = range;
+  std::copy_n(cells_q, ncells_ * 2, cell_q_.data() + size_t(slot) * ncells_ * 2);
+  gen_[slot] = next_gen_++;
+}
+
+uint32_t DevicePool::next_pass_mark() { return ++pass_mark_; }
+
+void DevicePool::upload(const std::vector<std::pair<size_t, uint32_t>>& copies) {
+  if (copies.empty()) return;
+  if (buffer_) {
+    std::vector<VkBufferCopy> regions;
+    for (auto [j, slot] : copies) regions.push_back({j * dev_slot_bytes_, uint64_t(slot) * dev_slot_bytes_, dev_slot_bytes_});
+    ctx_->run_once([&](VkCommandBuffer cb) {
+      vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT,
+                         VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT);
+      vkCmdCopyBuffer(cb, staging_.get(), pool_buf_.get(), uint32_t(regions.size()), regions.data());
+      vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
+                         VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+    });
+    return;
+  }
+  std::vector<VkBufferImageCopy> regions;
+  for (auto [j, slot] : copies) {
+    VkBufferImageCopy r{};
+    r.bufferOffset = j * dev_slot_bytes_;
+    r.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+    r.imageOffset = {int32_t(slot % px_) * S_, int32_t((slot / px_) % py_) * S_, int32_t(slot / (px_ * py_)) * S_};
+    r.imageExtent = {uint32_t(S_), uint32_t(S_), uint32_t(S_)};
+    regions.push_back(r);
+  }
+  ctx_->run_once([&](VkCommandBuffer cb) {
+    VkImageMemoryBarrier ib{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
+    ib.oldLayout = VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL;
+    ib.newLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
+    ib.srcQueueFamilyIndex = ib.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    ib.image = atlas_.get();
+    ib.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
+    ib.srcAccessMask = VK_ACCESS_SHADER_READ_BIT;
+    ib.dstAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0, nullptr, 0,
+                         nullptr, 1, &ib);
+    vkCmdCopyBufferToImage(cb, staging_.get(), atlas_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
+                           uint32_t(regions.size()), regions.data());
+    std::swap(ib.oldLayout, ib.newLayout);
+    ib.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    ib.dstAccessMask = VK_ACCESS_SHADER_READ_BIT;
+    vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 0, nullptr, 0,
+                         nullptr, 1, &ib);
+  });
+}
+
+VkDescriptorImageInfo DevicePool::image_info() const {
+  return {sampler_.get(), atlas_.view(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
+}
+
+}  // namespace gridleap

@@ -1,0 +1,112 @@
+#pragma once
+// The brick pool of a device (design reference section 3.2), shared by every renderer in the
+// process whose bricks fit it (same value format, brick edge, layout and budget): the storage
+// (a 3D image atlas or a texel buffer of corner records), its slots (least recently used first,
+// across every session), what each slot holds (which brick of which source, its value ranges),
+// and the staging buffer uploads go through. What depends on a session's TF (page-table words,
+// cell bits) stays with the session: two sessions with different TFs share the data.
+//
+// Not thread-safe by itself: a renderer holds lock() for all it does with the pool, from paging
+// to the end of its pass's raycast, so no slot a pass in flight samples is ever evicted.
+#include <vulkan/vulkan.h>
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <unordered_map>
+#include <vector>
+
+#include "render/brick_pool.h"
+#include "render/frame_renderer.h"
+#include "render/vk_context.h"
+
+namespace gridleap {
+
+struct DevicePoolSpec {
+  PoolLayout layout = PoolLayout::Auto;  // Auto is resolved by DevicePool::create
+  VkFormat format = VK_FORMAT_R8_UNORM;  // the atlas's texel format (brick_data.h voxel_format)
+  size_t value_bytes = 1;                // bytes of one value
+  int brick = 32;                        // render brick edge b; slots are (b + 2 GHOST)^3
+  uint64_t budget_mb = 256;
+  auto operator<=>(const DevicePoolSpec&) const = default;
+};
+
+class DevicePool {
+ public:
+  // The process's pool for this context and spec (layout Auto resolved first), made on first
+  // use. Throws UsageError when the layout cannot hold the budget, Error on device failure.
+  static std::shared_ptr<DevicePool> shared(const std::shared_ptr<vk::Context>& ctx, DevicePoolSpec spec);
+  DevicePool(std::shared_ptr<vk::Context> ctx, const DevicePoolSpec& spec);  // spec.layout resolved
+  DevicePool(const DevicePool&) = delete;
+  DevicePool& operator=(const DevicePool&) = delete;
+
+  std::unique_lock<std::mutex> lock() { return std::unique_lock<std::mutex>(mu_); }
+
+  bool texel_buffer() const { return buffer_; }
+  uint32_t slots() const { return slots_.slots(); }
+  int slot_edge() const { return S_; }
+  size_t slot_bytes() const { return dev_slot_bytes_; }     // on the device (4x data for records)
+  size_t data_bytes() const { return data_slot_bytes_; }    // a brick's values
+  std::array<uint32_t, 3> atlas_slots() const { return {px_, py_, pz_}; }
+  std::array<float, 3> atlas_inv() const;  // 1 / atlas texels per axis (exact: powers of two)
+
+  // Sources are told apart by a small id: a slot holds key(source id, brick index).
+  uint32_t source_id(const std::shared_ptr<BrickSource>& src);
+  static uint64_t key(uint32_t source, uint32_t brick) { return (uint64_t(source) << 32) | brick; }
+  static uint32_t source_of(uint64_t key) { return uint32_t(key >> 32); }
+  static uint32_t brick_of_key(uint64_t key) { return uint32_t(key); }
+
+  BrickPool& slots_lru() { return slots_; }
+  // The slot holding key, or BrickPool::kNone.
+  uint32_t find(uint64_t key) const;
+  // A slot for key (free, else least recently used outside the current round); the key it held
+  // goes to *evicted. kNone when every slot is pinned or protected.
+  uint32_t allocate(uint64_t key, uint64_t* evicted);
+  // What a slot's brick holds: its raw value range and its cells' quantised ranges (cells_q: 2
+  // per cell). Changes the slot's generation.
+  void set_contents(uint32_t slot, std::array<float, 2> range, const uint16_t* cells_q);
+  std::array<float, 2> range(uint32_t slot) const { return range_[slot]; }
+  const uint16_t* cells_q(uint32_t slot) const { return cell_q_.data() + size_t(slot) * ncells_ * 2; }
+  // Changes whenever the slot's contents do: sessions compare it with what they last saw.
+  uint64_t generation(uint32_t slot) const { return gen_[slot]; }
+  size_t cells_per_slot() const { return ncells_; }
+
+  // Marks of raycast passes, increasing across every session (so LRU compares them).
+  uint32_t next_pass_mark();
+
+  uint8_t* staging() { return staging_.as<uint8_t>(); }
+  size_t staging_slots() const { return staging_slots_; }
+  // Copies staging slots to pool slots (pairs of staging index, pool slot), and waits.
+  void upload(const std::vector<std::pair<size_t, uint32_t>>& copies);
+
+  // The descriptor of the pool's binding (BIND_POOL or BIND_POOL_BUFFER).
+  VkDescriptorImageInfo image_info() const;
+  VkBufferView buffer_view() const { return pool_view_.get(); }
+
+ private:
+  std::shared_ptr<vk::Context> ctx_;
+  std::mutex mu_;
+  bool buffer_ = false;
+  int S_ = 36;
+  size_t data_slot_bytes_ = 0, dev_slot_bytes_ = 0;
+  uint32_t px_ = 1, py_ = 1, pz_ = 1;          // slots per atlas axis
+  std::array<uint32_t, 3> extent_{1, 1, 1};    // the atlas's texels per axis (powers of two)
+  vk::Image3D atlas_;
+  vk::Buffer pool_buf_;
+  vk::UBufferView pool_view_;
+  vk::USampler sampler_;
+  vk::Buffer staging_;
+  size_t staging_slots_ = 0;
+  BrickPool slots_;
+  std::unordered_map<uint64_t, uint32_t> where_;  // key -> slot
+  std::vector<std::array<float, 2>> range_;
+  size_t ncells_ = 0;
+  std::vector<uint16_t> cell_q_;
+  std::vector<uint64_t> gen_;
+  uint64_t next_gen_ = 1;
+  uint32_t pass_mark_ = 0;
+  std::vector<std::weak_ptr<BrickSource>> sources_;  // index: source id
+};
+
+}  // namespace gridleap

@@ -1,0 +1,112 @@
+// The host side of a brick's trip to the pool, and classification, against naive loops: no GPU.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "gridleap_shared.h"
+#include "render/brick_data.h"
+#include "render/classify.h"
+
+namespace gridleap {
+namespace {
+
+TEST(BrickData, CornerRecordsHoldTheFourCornersOfEachVoxel) {
+  const int S = 12;
+  std::mt19937 rng(3);
+  std::vector<uint16_t> v(size_t(S) * S * S);
+  for (auto& x : v) x = uint16_t(rng());
+  std::vector<uint16_t> rec(4 * v.size());
+  expand_corners(2, v.data(), S, rec.data());
+  auto at = [&](int x, int y, int z) { return v[size_t(x) + S * (size_t(y) + S * size_t(z))]; };
+  for (int z = 0; z < S; ++z)
+    for (int y = 0; y < S; ++y)
+      for (int x = 0; x < S; ++x) {
+        const uint16_t* r = &rec[4 * (size_t(x) + S * (size_t(y) + S * size_t(z)))];
+        int x1 = std::min(x + 1, S - 1), y1 = std::min(y + 1, S - 1);
+        ASSERT_EQ(r[0], at(x, y, z));
+        ASSERT_EQ(r[1], at(x1, y, z));
+        ASSERT_EQ(r[2], at(x, y1, z));
+        ASSERT_EQ(r[3], at(x1, y1, z));
+      }
+}
+
+TEST(BrickData, CellRangesCoverEveryVoxelASampleInTheCellReads) {
+  const int b = 16, S = b + 2 * int(gpu::GHOST), cb = b / int(gpu::CELL);
+  std::mt19937 rng(7);
+  std::vector<float> v(size_t(S) * S * S);
+  for (auto& x : v) x = std::uniform_real_distribution<float>(-3.0f, 5.0f)(rng);
+  const double vmin = -3.0, vscale = 65535.0 / 8.0;
+  std::vector<uint16_t> q(2 * size_t(cb) * cb * cb);
+  cell_ranges(DType::F32, v.data(), S, cb, vmin, vscale, q.data());
+  auto mm = brick_minmax(DType::F32, v.data(), v.size());
+  EXPECT_EQ(mm[0], *std::min_element(v.begin(), v.end()));
+  EXPECT_EQ(mm[1], *std::max_element(v.begin(), v.end()));
+  for (int cz = 0; cz < cb; ++cz)
+    for (int cy = 0; cy < cb; ++cy)
+      for (int cx = 0; cx < cb; ++cx) {
+        // Naive: the voxels [CELL*c - 1, CELL*(c+1) + 1] of each axis, local to the ghosted brick.
+        float lo = 1e30f, hi = -1e30f;
+        int c[3] = {cx, cy, cz}, a[3], e[3];
+        for (int k = 0; k < 3; ++k) {
+          a[k] = int(gpu::CELL) * c[k] + int(gpu::GHOST) - 1;
+          e[k] = int(gpu::CELL) * c[k] + int(gpu::CELL) + 1 + int(gpu::GHOST);
+        }
+        for (int z = a[2]; z <= e[2]; ++z)
+          for (int y = a[1]; y <= e[1]; ++y)
+            for (int x = a[0]; x <= e[0]; ++x) {
+              float w = v[size_t(x) + S * (size_t(y) + S * size_t(z))];
+              lo = std::min(lo, w);
+              hi = std::max(hi, w);
+            }
+        size_t i = size_t(cx) + cb * (size_t(cy) + cb * size_t(cz));
+        double qlo = vmin + q[2 * i] / vscale, qhi = vmin + q[2 * i + 1] / vscale;
+        EXPECT_LE(qlo, lo);
+        EXPECT_GE(qhi, hi);
+        EXPECT_LT(lo - qlo, 2 / vscale);  // conservative by at most a quantum
+        EXPECT_LT(qhi - hi, 2 / vscale);
+      }
+}
+
+// A range is visible when some value in it reads a table entry with non-zero opacity, the
+// entry chosen as the shader does (nearest, with float rounding either way at a tie).
+TEST(Classify, VisibleExactlyWhereTheBakedTableHasOpacity) {
+  TransferFunction tf;
+  tf.colors = {{0.0, 1, 1, 1}, {1.0, 1, 1, 1}};
+  tf.opacity = {{0.0, 0.0}, {0.3, 0.0}, {0.31, 0.5}, {0.6, 0.5}, {0.61, 0.0}, {1.0, 0.0}};
+  Classify c;
+  c.set(tf, {0.0, 200.0});
+  auto baked = tf.bake(int(gpu::TF_ENTRIES));
+  auto naive = [&](double vmin, double vmax) {
+    for (int k = 0; k <= 2000; ++k) {
+      double v = vmin + (vmax - vmin) * k / 2000.0;
+      double x = std::clamp(v / 200.0, 0.0, 1.0) * (gpu::TF_ENTRIES - 1);
+      for (double e : {std::floor(x), std::ceil(x)})
+        if (baked[size_t(e)][3] > 0) return true;
+    }
+    return false;
+  };
+  std::mt19937 rng(11);
+  int vis = 0;
+  for (int t = 0; t < 3000; ++t) {
+    double a = std::uniform_real_distribution<double>(-20, 220)(rng);
+    double w = std::uniform_real_distribution<double>(0, t % 3 == 0 ? 60 : 4)(rng);
+    bool want = naive(a, a + w);
+    bool got = c.visible(a, a + w);
+    vis += got;
+    if (want) ASSERT_TRUE(got) << "[" << a << ", " << a + w << "] has opacity";  // never leap the visible
+    // Conservative by at most the 1e-3-entry margin: far from the edges the two agree.
+    double e0 = 0.3 * 200, e1 = 0.61 * 200, margin = 200.0 / 4095 * 1.01;
+    bool near_edge = std::abs(a - e0) < margin || std::abs(a + w - e0) < margin || std::abs(a - e1) < margin ||
+                     std::abs(a + w - e1) < margin;
+    if (!near_edge) ASSERT_EQ(got, want) << "[" << a << ", " << a + w << "]";
+  }
+  EXPECT_GT(vis, 100);
+  EXPECT_TRUE(c.empty(0, 50));
+  EXPECT_TRUE(c.empty(130, 200));
+}
+
+}  // namespace
+}  // namespace gridleap

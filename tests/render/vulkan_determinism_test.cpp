@@ -1,0 +1,158 @@
+// A converged frame is a function of its inputs (source, scene, parameters): the same bytes from
+// a cold renderer, from a warm one after other cameras, TFs and sizes, from pools of very
+// different sizes (so other slots, evictions and more passes), with each pool layout.
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "render/vulkan_support_test.h"
+
+namespace gridleap::test {
+namespace {
+
+Camera cam_a() {
+  Camera c;
+  c.eye = {1.25, 0.8, 1.55};
+  c.fov_y = 35;
+  return c;
+}
+
+Camera cam_b() {
+  Camera c;
+  c.eye = {-1.4, 0.3, -1.1};
+  c.fov_y = 50;
+  return c;
+}
+
+Camera cam_ortho() {
+  Camera c;
+  c.eye = {0.2, -1.6, 0.9};
+  c.up = {0, 0, 1};
+  c.projection = Projection::Orthographic;
+  c.height = 1.2;
+  return c;
+}
+
+TransferFunction tf_other() {
+  TransferFunction tf;
+  tf.colors = {{0.0, 1.0, 0.2, 0.1}, {1.0, 0.2, 0.4, 1.0}};
+  tf.opacity = {{0.0, 0.0}, {0.4, 0.0}, {0.7, 0.2}, {1.0, 0.9}};
+  return tf;
+}
+
+// Adaptive (coarse levels in the distance) and shaded: every part of the march takes part.
+FrameParams scene_params(int w = 96, int h = 72) {
+  FrameParams p;
+  p.width = w;
+  p.height = h;
+  p.shading = true;
+  p.pixel_error = 1.5;
+  p.max_passes = 400;
+  return p;
+}
+
+std::shared_ptr<MemorySource> volume() {
+  return std::make_shared<MemorySource>(Dims3{112, 96, 80}, std::array<double, 3>{1, 1, 1.2}, blobs, true, 16);
+}
+
+size_t differing_floats(const ImageRGBA& a, const ImageRGBA& b) {
+  if (a.rgba.size() != b.rgba.size()) return SIZE_MAX;
+  size_t n = 0;
+  for (size_t i = 0; i < a.rgba.size(); ++i)
+    if (std::memcmp(&a.rgba[i], &b.rgba[i], sizeof(float)) != 0) ++n;
+  return n;
+}
+
+ImageRGBA converged(FrameRenderer& r, const Camera& cam, const TransferFunction& tf, const FrameParams& p) {
+  Converged c = run_frame(r, cam, tf, p);
+  EXPECT_TRUE(c.converged) << c.passes << " passes";
+  return c.last;
+}
+
+class Determinism : public ::testing::TestWithParam<PoolLayout> {};
+
+TEST_P(Determinism, ColdWarmAndPoolSizeGiveTheSameBytes) {
+  auto src = volume();
+  const FrameParams p = scene_params();
+  RendererConfig cfg = vcfg(16);
+  cfg.pool_layout = GetParam();
+  cfg.pool_mb = 64;
+  ImageRGBA want;
+  {
+    // Cold: its own pool (no other renderer holds one of this budget), so everything is missing.
+    auto cold = make_vulkan_renderer(src, cfg);
+    Converged c = run_frame(*cold, cam_a(), test_tf(), p);
+    ASSERT_TRUE(c.converged);
+    EXPECT_GE(c.passes, 2) << "the frame must page in over several passes, else this proves little";
+    want = c.last;
+    // And it must sample coarse levels.
+    FrameParams q = p;
+    q.debug = DebugView::Lod;
+    converged(*cold, cam_a(), test_tf(), q);
+    double max_lod = 0;
+    for (float l : cold->lod_layer()) max_lod = std::max<double>(max_lod, l);
+    EXPECT_GT(max_lod, 0.5) << "the scene must sample coarse levels";
+  }
+
+  // Warm: other cameras, TFs, sizes and a preview first, then the same frame.
+  auto warm = make_vulkan_renderer(src, cfg);
+  converged(*warm, cam_b(), tf_other(), scene_params(64, 64));
+  FrameParams full = scene_params(50, 40);
+  full.full_res = true;
+  converged(*warm, cam_ortho(), test_tf(), full);
+  FrameParams pre = scene_params(120, 90);
+  pre.preview = 4;
+  converged(*warm, cam_a(), tf_other(), pre);
+  EXPECT_EQ(differing_floats(converged(*warm, cam_a(), test_tf(), p), want), 0u) << "warm renderer";
+  // And again, now that everything it needs is resident (one pass).
+  EXPECT_EQ(differing_floats(converged(*warm, cam_a(), test_tf(), p), want), 0u) << "second warm frame";
+
+  // A pool far smaller than the working set (evictions, many passes) and a large one.
+  for (uint64_t mb : {2ull, 512ull}) {
+    RendererConfig c2 = cfg;
+    c2.pool_mb = mb;
+    if (GetParam() == PoolLayout::TexelBuffer && mb == 512) c2.pool_mb = 128;  // lavapipe's texel limit
+    auto r = make_vulkan_renderer(src, c2);
+    EXPECT_EQ(differing_floats(converged(*r, cam_a(), test_tf(), p), want), 0u) << "pool " << c2.pool_mb << " MiB";
+  }
+}
+
+// Four renderers on one pool (the process shares it: same device, format, brick and budget),
+// their passes interleaved as the server's render thread does, on other cameras and TFs; the
+// pool is small, so they evict each other's bricks.
+TEST_P(Determinism, SharingThePoolWithThreeOthersGivesTheSameBytes) {
+  auto src = volume();
+  const FrameParams p = scene_params();
+  RendererConfig cfg = vcfg(16);
+  cfg.pool_layout = GetParam();
+  cfg.pool_mb = 64;
+  ImageRGBA want = converged(*make_vulkan_renderer(src, cfg), cam_a(), test_tf(), p);
+
+  for (uint64_t mb : {uint64_t(3), uint64_t(64)}) {
+    SCOPED_TRACE("pool " + std::to_string(mb) + " MiB");
+    cfg.pool_mb = mb;
+    std::vector<std::unique_ptr<FrameRenderer>> r;
+    for (int k = 0; k < 4; ++k) r.push_back(make_vulkan_renderer(src, cfg));
+    r[1]->begin_frame(cam_b(), tf_other(), scene_params(64, 64));
+    r[2]->begin_frame(cam_ortho(), test_tf(), scene_params(80, 60));
+    r[3]->begin_frame(cam_a(), tf_other(), scene_params(48, 48));
+    r[0]->begin_frame(cam_a(), test_tf(), p);
+    std::vector<bool> done(4, false);
+    for (int round = 0; round < p.max_passes && !(done[0] && done[1] && done[2] && done[3]); ++round)
+      for (int k = 0; k < 4; ++k)
+        if (!done[k]) done[k] = r[k]->pass(nullptr);
+    ASSERT_TRUE(done[0]);
+    EXPECT_EQ(differing_floats(r[0]->image(), want), 0u);
+    // A fifth renderer on the same dataset finds the bricks the others loaded.
+    auto late = make_vulkan_renderer(src, cfg);
+    Converged c = run_frame(*late, cam_a(), test_tf(), p);
+    EXPECT_EQ(differing_floats(c.last, want), 0u);
+    if (mb == 64) EXPECT_EQ(c.total.bricks_loaded, 0u) << "everything it needs is in the shared pool";
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Layouts, Determinism, ::testing::Values(PoolLayout::TexelBuffer, PoolLayout::Atlas),
+                         [](const auto& info) { return std::string(pool_layout_name(info.param)); });
+
+}  // namespace
+}  // namespace gridleap::test
