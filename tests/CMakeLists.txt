@@ -23,9 +23,13 @@ foreach(lib store image render batch net)
     gridleap_test_dir(${lib} gridleap_${lib})
   endif()
 endforeach()
-# The renderer's tests build page-table words from the header the shaders share.
+# The renderer's tests build page-table words from the header the shaders share. Every Vulkan
+# test runs with both pool layouts: the texel buffer (lavapipe's default) as discovered above,
+# and the 3D-image atlas (the layout of GPUs) under the suffix ".atlas".
 if(TARGET test_render)
   target_include_directories(test_render PRIVATE ${GRIDLEAP_ROOT}/shaders)
+  gtest_discover_tests(test_render DISCOVERY_TIMEOUT 60 TEST_SUFFIX .atlas TEST_FILTER "Vulkan*"
+    PROPERTIES TIMEOUT 600 ENVIRONMENT "GRIDLEAP_TEST_POOL_LAYOUT=atlas")
 endif()
 # The CLI tests write their bad inputs with the store's format libraries (libtiff, zlib).
 if(TARGET gridleap_store)

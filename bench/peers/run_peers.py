@@ -63,6 +63,9 @@ def main():
     ap.add_argument("--tf")
     ap.add_argument("--work", help="folder for the raw volume and images (default: a temp folder)")
     ap.add_argument("--out", help="write the JSON here too")
+    ap.add_argument("--batch", type=int, default=0,
+                    help="also run `gridleap batch` orbits of N and 1 frames (PNG, same size, step, TF and"
+                         " rotation cameras) and report (t_N - t_1) / (N - 1) per frame")
     a = ap.parse_args()
     work = a.work or tempfile.mkdtemp(prefix="gridleap-peers-")
     os.makedirs(work, exist_ok=True)
@@ -80,11 +83,38 @@ def main():
     ref_img = png_rgb8(ref_png)
 
     runs = {"gridleap-" + a.engine: [], **{"vtk-" + m: [] for m in a.mappers.split(",") if m}}
+    if a.batch > 1:
+        runs["gridleap-batch"] = []
+
+    def batch_wall(frames, rep):
+        """Wall seconds of a `gridleap batch` orbit of `frames` frames (the rotation's cameras)."""
+        job = {"dataset": os.path.abspath(a.source), "width": int(a.size.split("x")[0]),
+               "height": int(a.size.split("x")[1]), "format": "png",
+               "options": {"engine": a.engine, "step": a.step, "pool_mb": a.pool_mb},
+               "tf": scene.load_tf(a.tf),
+               "camera_path": {"orbit": {"frames": frames, "axis": [0, 0, 1], "elevation": 20, "distance": 2.2}}}
+        jp = os.path.join(work, f"batch-{frames}-{rep}.json")
+        with open(jp, "w") as f:
+            json.dump(job, f)
+        out_dir = os.path.join(work, f"batch-{frames}-{rep}")
+        t0 = time.perf_counter()
+        p = subprocess.run([a.gridleap, "batch", jp, "-o", out_dir, "--quiet"], capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if p.returncode != 0:
+            raise RuntimeError(f"gridleap batch exited {p.returncode}: {p.stderr.strip()[-2000:]}")
+        return wall, os.path.join(out_dir, "frame_00000.png")
     for rep in range(a.reps):
         for name in runs:
             png = os.path.join(work, f"{name}-{rep}.png")
             try:
-                if name.startswith("gridleap"):
+                if name == "gridleap-batch":
+                    w1, _ = batch_wall(1, rep)
+                    wn, png0 = batch_wall(a.batch, rep)
+                    os.replace(png0, png)
+                    wall = wn
+                    r = {"renderer": name, "batch_frames": a.batch, "job_1_s": w1, "job_n_s": wn,
+                         "median_frame_ms": 1000 * (wn - w1) / (a.batch - 1)}
+                elif name.startswith("gridleap"):
                     j, wall = run_json([a.gridleap, "bench", "render", "--source", a.source, "--size", a.size,
                                         "--engine", a.engine, "--frames", str(a.frames), "--scenario", "rotation",
                                         "--step", str(a.step), "--preview", str(a.preview), "--pool-mb", str(a.pool_mb),
@@ -130,6 +160,11 @@ def main():
                 "first_image_speedup": s["first_image_ms"] / g["first_image_ms"],
                 "converged_frame_speedup": s["converged_ms"] / g["converged_ms"],
             }
+    b = summary.get("gridleap-batch")
+    if b and b.get("median_frame_ms"):
+        for name, s in summary.items():
+            if name.startswith("vtk") and s.get("median_frame_ms"):
+                ratios.setdefault(name, {})["batch_frame_speedup"] = s["median_frame_ms"] / b["median_frame_ms"]
     out = {"bench": "peers", "source": a.source, "volume": info, "size": a.size, "frames": a.frames,
            "step": a.step, "reps": a.reps, "engine": a.engine, "preview": a.preview, "pool_mb": a.pool_mb, "reference_wall_s": ref_wall,
            "summary": summary, "ratios_vtk_over_gridleap": ratios, "runs": runs, "work": work}

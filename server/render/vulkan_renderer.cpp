@@ -37,6 +37,7 @@
 #include "render/page_table.h"
 #include "render/pipeline_library.h"
 #include "render/ray_bounds.h"
+#include "render/request_order.h"
 #include "render/vk_context.h"
 
 namespace gridleap {
@@ -71,6 +72,7 @@ class VulkanRenderer final : public FrameRenderer {
   // Reads the bricks (page indices) into staging, classifies them on arrival and uploads the
   // non-empty ones. Under the pool's lock.
   void page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin);
+  void read_to_staging(const uint32_t* idx, size_t n, std::array<float, 2>* ranges, uint16_t* cellq);
   // Brings this renderer's page table up to date with the shared pool: slots that other
   // renderers refilled drop out, slots that now hold bricks of this source map in (under this
   // renderer's TF). Under the pool's lock, before every pass.
@@ -90,6 +92,7 @@ class VulkanRenderer final : public FrameRenderer {
   double lod_param() const;
   uint32_t frame_flags() const;
   vk::PipelineKey pipeline_key(uint32_t flags) const;
+  void record_raycast(uint32_t flags, int rw, int rh);
   uint32_t* pages() const { return pages_.as<uint32_t>(); }
 
   std::shared_ptr<BrickSource> src_;
@@ -393,6 +396,29 @@ void VulkanRenderer::sync_pool() {
   workers_.parallel_for(fresh.size(), [&](size_t j) { write_cell_bits(fresh[j]); });
 }
 
+// Reads bricks (page indices) on the workers into the pool's staging slots 0..n-1, as the pool
+// stores them (int16 shifted to uint16, corner records for the texel buffer), with the value
+// ranges of each brick and of its cells.
+void VulkanRenderer::read_to_staging(const uint32_t* idx, size_t n, std::array<float, 2>* ranges, uint16_t* cellq) {
+  uint8_t* stage = pool_->staging();
+  workers_.parallel_for(n, [&](size_t j) {
+    int L;
+    Dims3 bk;
+    GL_CHECK(layout_.decode(idx[j], &L, &bk));
+    // The buffer pool's records are built from the brick read into a scratch buffer.
+    std::vector<uint8_t> scratch(buffer_pool_ ? slot_bytes_ : 0);
+    void* out = buffer_pool_ ? static_cast<void*>(scratch.data()) : stage + j * dev_slot_bytes_;
+    src_->read_brick(L, bk, b_, int(gpu::GHOST), out);
+    ranges[j] = brick_minmax(info_.dtype, out, slot_voxels_);
+    cell_ranges(info_.dtype, out, S_, cb_, q_min_, q_scale_, cellq + j * ncells_ * 2);
+    if (info_.dtype == DType::I16) {
+      auto* v = static_cast<uint16_t*>(out);
+      for (size_t q = 0; q < slot_voxels_; ++q) v[q] ^= 0x8000u;
+    }
+    if (buffer_pool_) expand_corners(vf_.bytes, out, S_, stage + j * dev_slot_bytes_);
+  });
+}
+
 void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin) {
   uint32_t* pt = pages();
   // Classify what we can without reading: known ranges make a missing brick empty at once.
@@ -441,23 +467,7 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
     std::vector<std::array<float, 2>> ranges(n);
     std::vector<uint16_t> cellq(n * ncells_ * 2);
     auto t_read = Clock::now();
-    uint8_t* stage = pool_->staging();
-    workers_.parallel_for(n, [&](size_t j) {
-      int L;
-      Dims3 bk;
-      GL_CHECK(layout_.decode(todo[base + j], &L, &bk));
-      // The buffer pool's records are built from the brick read into a scratch buffer.
-      std::vector<uint8_t> scratch(buffer_pool_ ? slot_bytes_ : 0);
-      void* out = buffer_pool_ ? static_cast<void*>(scratch.data()) : stage + j * dev_slot_bytes_;
-      src_->read_brick(L, bk, b_, int(gpu::GHOST), out);
-      ranges[j] = brick_minmax(info_.dtype, out, slot_voxels_);
-      cell_ranges(info_.dtype, out, S_, cb_, q_min_, q_scale_, cellq.data() + j * ncells_ * 2);
-      if (info_.dtype == DType::I16) {
-        auto* v = static_cast<uint16_t*>(out);
-        for (size_t q = 0; q < slot_voxels_; ++q) v[q] ^= 0x8000u;
-      }
-      if (buffer_pool_) expand_corners(vf_.bytes, out, S_, stage + j * dev_slot_bytes_);
-    });
+    read_to_staging(todo.data() + base, n, ranges.data(), cellq.data());
     read_wall += ms_since(t_read);
 
     auto t_up = Clock::now();
@@ -774,6 +784,47 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
   tiles_empty_ = n - tiles_live_;
 }
 
+// One submission: clear the hash table and counters, dispatch the pass (a first pass by tile
+// lists, a resuming one over the rays the last pass left unfinished), make its writes visible
+// to the host. Waits for it.
+void VulkanRenderer::record_raycast(uint32_t flags, int rw, int rh) {
+  bool fresh = (flags & gpu::FRAME_FRESH) != 0;
+  VkPipeline pipe = ctx_.pipelines().get(pipeline_key(flags));
+  uint32_t wg = wg_x_ * wg_y_;
+  // A first pass runs its tiles from tile_list: those whose rays meet something with the
+  // march, the others with a variant that has none (until that variant is compiled, the march
+  // takes them too: their rays stop at once).
+  bool by_tiles = fresh && wg_x_ == gpu::RAY_TILE && wg_y_ == gpu::RAY_TILE;
+  VkPipeline pipe_empty = by_tiles && tiles_empty_ > 0 ? ctx_.pipelines().get_if_ready(pipeline_key(flags | gpu::FRAME_EMPTY)) : VK_NULL_HANDLE;
+  uint32_t live_tiles = pipe_empty ? tiles_live_ : tiles_live_ + tiles_empty_;
+
+  ctx_.run_once([&](VkCommandBuffer cb) {
+    vkCmdFillBuffer(cb, hash_.get(), 0, VK_WHOLE_SIZE, 0);
+    vkCmdFillBuffer(cb, counters_.get(), 0, VK_WHOLE_SIZE, 0);
+    vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
+                       VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                       VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT);
+    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
+    vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_, 0, 1, &dset_, 0, nullptr);
+    gpu::RaycastPush push{0};
+    vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+    if (by_tiles) {
+      if (live_tiles > 0) vkCmdDispatch(cb, live_tiles, 1, 1);
+      if (pipe_empty) {
+        vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe_empty);
+        push.tile_base = tiles_live_;
+        vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+        vkCmdDispatch(cb, tiles_empty_, 1, 1);
+      }
+    } else if (fresh)
+      vkCmdDispatch(cb, (uint32_t(rw) + wg_x_ - 1) / wg_x_, (uint32_t(rh) + wg_y_ - 1) / wg_y_, 1);
+    else if (listed_ > 0)
+      vkCmdDispatch(cb, (listed_ + wg - 1) / wg, 1, 1);
+    vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
+                       VK_ACCESS_HOST_READ_BIT);
+  });
+}
+
 bool VulkanRenderer::pass(PassStats* stats) {
   if (!frame_started_) throw UsageError("pass() before begin_frame()");
   auto t_total = Clock::now();
@@ -817,41 +868,8 @@ bool VulkanRenderer::pass(PassStats* stats) {
     ps.bounds_ms = ms_since(t_b);
   }
   write_uniforms(rw, rh);
-  VkPipeline pipe = ctx_.pipelines().get(pipeline_key(flags));
-  uint32_t wg = wg_x_ * wg_y_;
-  // A first pass runs its tiles from tile_list: those whose rays meet something with the
-  // march, the others with a variant that has none (until that variant is compiled, the march
-  // takes them too: their rays stop at once).
-  bool by_tiles = fresh && wg_x_ == gpu::RAY_TILE && wg_y_ == gpu::RAY_TILE;
-  VkPipeline pipe_empty = by_tiles && tiles_empty_ > 0 ? ctx_.pipelines().get_if_ready(pipeline_key(flags | gpu::FRAME_EMPTY)) : VK_NULL_HANDLE;
-  uint32_t live_tiles = pipe_empty ? tiles_live_ : tiles_live_ + tiles_empty_;
-
   auto t_ray = Clock::now();
-  ctx_.run_once([&](VkCommandBuffer cb) {
-    vkCmdFillBuffer(cb, hash_.get(), 0, VK_WHOLE_SIZE, 0);
-    vkCmdFillBuffer(cb, counters_.get(), 0, VK_WHOLE_SIZE, 0);
-    vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
-                       VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                       VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT);
-    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
-    vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_, 0, 1, &dset_, 0, nullptr);
-    gpu::RaycastPush push{0};
-    vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
-    if (by_tiles) {
-      if (live_tiles > 0) vkCmdDispatch(cb, live_tiles, 1, 1);
-      if (pipe_empty) {
-        vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe_empty);
-        push.tile_base = tiles_live_;
-        vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
-        vkCmdDispatch(cb, tiles_empty_, 1, 1);
-      }
-    } else if (fresh)
-      vkCmdDispatch(cb, (uint32_t(rw) + wg_x_ - 1) / wg_x_, (uint32_t(rh) + wg_y_ - 1) / wg_y_, 1);
-    else if (listed_ > 0)
-      vkCmdDispatch(cb, (listed_ + wg - 1) / wg, 1, 1);
-    vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
-                       VK_ACCESS_HOST_READ_BIT);
-  });
+  record_raycast(flags, rw, rh);
   ps.raycast_ms = ms_since(t_ray);
   reset_rays_ = preview;  // the full-size pass after a preview starts its rays afresh
   rw_ = rw;
@@ -868,23 +886,7 @@ bool VulkanRenderer::pass(PassStats* stats) {
   listed_ = cnt->unfinished;
   list_half_ ^= 1u;
   bool converged = cnt->unfinished == 0 && !preview;
-  // Bricks where rays first lacked data go first (coarse levels first among them), then the rest.
-  const uint32_t* h = hash_.as<uint32_t>();
-  auto collect = [&](uint32_t from, uint32_t to) {
-    std::vector<uint32_t> v;
-    for (uint32_t i = from; i < to; ++i)
-      if (h[i] != 0 && h[i] - 1 < layout_.total()) v.push_back(h[i] - 1);
-    std::sort(v.begin(), v.end(), std::greater<uint32_t>());
-    v.erase(std::unique(v.begin(), v.end()), v.end());
-    return v;
-  };
-  std::vector<uint32_t> keys = collect(cfg_.hash_size, 2 * cfg_.hash_size);
-  std::vector<uint32_t> rest = collect(0, cfg_.hash_size);
-  {
-    std::vector<uint32_t> firsts = keys;
-    for (uint32_t k : rest)
-      if (!std::binary_search(firsts.begin(), firsts.end(), k, std::greater<uint32_t>())) keys.push_back(k);
-  }
+  std::vector<uint32_t> keys = request_order(hash_.as<uint32_t>(), cfg_.hash_size, layout_.total());
   ps.bricks_requested = keys.size();
   const uint32_t* use = slot_use_.as<uint32_t>();
   uint64_t mark = 2ull * pass_counter_;

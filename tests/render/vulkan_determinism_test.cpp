@@ -151,6 +151,33 @@ TEST_P(Determinism, SharingThePoolWithThreeOthersGivesTheSameBytes) {
   }
 }
 
+// Two datasets in one pool: each renderer sees only its own source's bricks, and a small pool
+// makes them evict each other's.
+TEST_P(Determinism, TwoDatasetsInOnePoolKeepTheirOwnBricks) {
+  auto x = volume();
+  auto y = std::make_shared<MemorySource>(
+      Dims3{72, 88, 64}, std::array<double, 3>{1, 1, 1},
+      [](double a, double b, double c) { return blobs(1 - b, a, c); }, true, 16);
+  const FrameParams p = scene_params(80, 60);
+  RendererConfig cfg = vcfg(16);
+  cfg.pool_layout = GetParam();
+  cfg.pool_mb = 41;
+  ImageRGBA want_x = converged(*make_vulkan_renderer(x, cfg), cam_a(), test_tf(), p);
+  ImageRGBA want_y = converged(*make_vulkan_renderer(y, cfg), cam_b(), test_tf(), p);
+  cfg.pool_mb = 3;
+  auto rx = make_vulkan_renderer(x, cfg), ry = make_vulkan_renderer(y, cfg);
+  rx->begin_frame(cam_a(), test_tf(), p);
+  ry->begin_frame(cam_b(), test_tf(), p);
+  bool dx = false, dy = false;
+  for (int i = 0; i < p.max_passes && !(dx && dy); ++i) {
+    if (!dx) dx = rx->pass(nullptr);
+    if (!dy) dy = ry->pass(nullptr);
+  }
+  ASSERT_TRUE(dx && dy);
+  EXPECT_EQ(differing_floats(rx->image(), want_x), 0u);
+  EXPECT_EQ(differing_floats(ry->image(), want_y), 0u);
+}
+
 INSTANTIATE_TEST_SUITE_P(Layouts, Determinism, ::testing::Values(PoolLayout::TexelBuffer, PoolLayout::Atlas),
                          [](const auto& info) { return std::string(pool_layout_name(info.param)); });
 

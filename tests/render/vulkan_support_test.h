@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <memory>
@@ -251,8 +252,12 @@ inline ImageRGBA reference_render(std::shared_ptr<BrickSource> src, const Camera
 // first passes that wait for the background classification: with the default bounded wait, a
 // loaded machine (sanitizers, pipelines compiling beside it) leaves more bricks unclassified,
 // and so coarser, in one renderer's first pass than in another's.
+// The pool layout comes from GRIDLEAP_TEST_POOL_LAYOUT (auto, buffer, atlas): ctest runs every
+// Vulkan test once with each layout (tests/CMakeLists.txt).
 inline RendererConfig vcfg(int brick = 32) {
   RendererConfig c;
+  if (const char* l = std::getenv("GRIDLEAP_TEST_POOL_LAYOUT"); l && *l)
+    c.pool_layout = parse_pool_layout(l, "GRIDLEAP_TEST_POOL_LAYOUT");
   c.classify_wait_ms = -1;
   c.brick = brick;
   c.validation = true;
