@@ -375,7 +375,11 @@ void RenderService::loop() {
       (is_closed ? closed : is_fresh ? fresh : rest).push_back(j);
     }
     if (!closed.empty()) {
-      for (auto& j : closed) j->renderer_.reset();  // renderers die on the thread that owns them
+      // Renderers die on the thread that owns them. A closed session's renderer joins the idle
+      // ones (at most kMaxIdleHttpRenderers): it keeps the device's shared brick pool, and with
+      // it the bricks the session loaded, warm for the next session on the dataset.
+      for (auto& j : closed)
+        if (j->renderer_) release_http_renderer(j->renderer_dataset_, std::move(j->renderer_));
       std::lock_guard lk(mu_);
       jobs_.erase(std::remove_if(jobs_.begin(), jobs_.end(),
                                  [&](auto& j) {
