@@ -79,7 +79,7 @@ gridleap::cli::Register reg("import", 10, [](CLI::App& app, gridleap::cli::Runne
   auto* sub = app.add_subcommand("import", "Build a bricked multiresolution store from a volume");
   auto a = std::make_shared<ImportArgs>();
   sub->add_option("input", a->input,
-                  "raw file, .nrrd/.nhdr, .nii/.nii.gz, .tif/.tiff or a folder of TIFFs, or procedural:NAME?size=N")
+                  "raw file, .nrrd/.nhdr, .nii/.nii.gz, .tif/.tiff, a folder of TIFFs, an OME-Zarr (PATH?c=N&t=N) or procedural:NAME?size=N")
       ->required();
   sub->add_option("-o,--output", a->out, "the store to write (NAME.glstore)")->required();
   sub->add_option("--brick", a->brick, "disk brick edge: a power of two in 16..256")->capture_default_str();

@@ -1,0 +1,76 @@
+#pragma once
+// An OME-Zarr multiscale image read in place as a BrickSource: its chunks (inner chunks when
+// sharded) are the disk bricks, decoded into the host cache and rebricked into render bricks
+// with ghosts across chunks. One channel and one time step are read ("URL?c=1&t=0"). Levels
+// are the multiscale's datasets, then levels built in memory from the coarsest as in rendering
+// model section 2 until every axis fits one brick. Value ranges of chunks are learnt as they
+// are decoded and kept beside the cache, so brick_range answers once a chunk has been seen.
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "store/brick_source.h"
+#include "store/host_cache.h"
+#include "store/object_store.h"
+#include "store/zarr_metadata.h"
+
+namespace gridleap {
+
+// Edge that levels built from a source's coarsest level must fit (the default store brick).
+constexpr int64_t kZarrBuiltLevelBrick = 64;
+
+class ZarrSource : public BrickSource {
+ public:
+  // spec: a local folder, http(s):// or s3:// URL, optionally followed by "?c=N&t=N".
+  // Throws Error on unreadable or invalid metadata, UsageError on a bad channel or time step.
+  ZarrSource(const std::string& spec, uint64_t cache_bytes);
+  const SourceInfo& info() const override { return info_; }
+  void read_brick(int level, const Dims3& brick, int b, int g, void* out) override;
+  std::optional<std::array<double, 2>> brick_range(int level, const Dims3& brick, int b, int g) override;
+  void read_box(int level, const Dims3& lo, const Dims3& hi, void* out) override;
+  CacheStats cache_stats() const override;
+
+  const zarr::Multiscale& multiscale() const { return ms_; }
+  int source_levels() const { return int(ms_.levels.size()); }
+  // Chunk (disk brick) edge per axis x, y, z of a level read from the source.
+  const Dims3& chunk_dims(int level) const { return lv_[level].chunk; }
+
+ private:
+  struct Level {
+    Dims3 chunk{}, grid{};           // chunk edge and chunk count per axis (source levels)
+    std::vector<uint8_t> built;      // voxels of a level built in memory, x fastest
+    size_t key_base = 0;             // first host cache key of the level's chunks
+  };
+  struct Range {
+    float lo = 0, hi = 0;
+    bool known = false;
+  };
+  HostCache::Value chunk(int level, const Dims3& pos);
+  std::vector<uint8_t> decode(int level, const Dims3& pos);
+  std::optional<std::vector<uint8_t>> fetch(const zarr::Array& a, const std::vector<int64_t>& idx);
+  std::shared_ptr<const std::vector<uint64_t>> shard_index(const zarr::Array& a, const std::string& key);
+  void check_level(int level) const;
+  // Voxels lo + [0, len) of a level, each coordinate clamped to the level.
+  void gather(int level, const Dims3& lo, const Dims3& len, void* out);
+  void build_levels();
+
+  std::string spec_;
+  std::unique_ptr<ObjectStore> store_;
+  zarr::Multiscale ms_;
+  int64_t c_ = 0, t_ = 0;
+  std::vector<Level> lv_;
+  HostCache cache_;
+  SourceInfo info_;
+  std::mutex mu_;  // ranges_ and shards_
+  std::vector<std::vector<Range>> ranges_;
+  std::unordered_map<std::string, std::shared_ptr<const std::vector<uint64_t>>> shards_;
+  std::atomic<uint64_t> io_ns_{0}, dec_ns_{0};
+};
+
+// True when spec (without its "?c=&t=" selection) names an OME-Zarr image.
+bool is_ome_zarr(const std::string& spec);
+
+}  // namespace gridleap
