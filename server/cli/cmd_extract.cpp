@@ -84,7 +84,7 @@ int run_extract(const ExtractArgs& a) {
 gridleap::cli::Register reg("extract", 30, [](CLI::App& app, gridleap::cli::Runner& run) {
   auto* sub = app.add_subcommand("extract", "Write one level (or a box of it) as raw voxels, x fastest");
   auto a = std::make_shared<ExtractArgs>();
-  sub->add_option("source", a->source, "STORE.glstore or procedural:NAME?size=N")->required();
+  sub->add_option("source", a->source, "STORE.glstore, an OME-Zarr (?c=N&t=N) or procedural:NAME?size=N")->required();
   sub->add_option("--level", a->level, "level of detail (0 = full resolution)")->required();
   sub->add_option("--box", a->box, "half-open box X0,Y0,Z0,X1,Y1,Z1 in that level's voxels")->delimiter(',');
   sub->add_option("-o,--output", a->out, "output raw file")->required();

@@ -61,7 +61,7 @@ nlohmann::json info_json(BrickSource& src) {
 }
 
 gridleap::cli::Register reg("info", 20, [](CLI::App& app, gridleap::cli::Runner& run) {
-  auto* sub = app.add_subcommand("info", "Describe a store or a procedural source as JSON");
+  auto* sub = app.add_subcommand("info", "Describe a store, an OME-Zarr image or a procedural source as JSON");
   auto spec = std::make_shared<std::string>();
   sub->add_option("source", *spec, "STORE.glstore, an OME-Zarr folder or URL (?c=N&t=N) or procedural:NAME?size=N")->required();
   run = [spec] {

@@ -158,12 +158,17 @@ Codec parse_v3_codec(const Where& w, const json& c, size_t ndim, std::optional<S
   return out;
 }
 
-Array parse_v2(ObjectStore& store, const std::string& path, const std::string& key, const json& j) {
-  Where w{store, key};
+Array named_array(const std::string& path, const std::string& key, int format) {
   Array a;
   a.path = path;
   a.meta_key = key;
-  a.zarr_format = 2;
+  a.zarr_format = format;
+  return a;
+}
+
+Array parse_v2(ObjectStore& store, const std::string& path, const std::string& key, const json& j) {
+  Where w{store, key};
+  Array a = named_array(path, key, 2);
   a.shape = int_list(w, need(w, j, "shape"), "shape");
   a.chunks = int_list(w, need(w, j, "chunks"), "chunks");
   if (a.chunks.size() != a.shape.size()) w.fail("chunks", "has " + std::to_string(a.chunks.size()) + " axes, shape has " + std::to_string(a.shape.size()));
@@ -202,10 +207,7 @@ Array parse_v2(ObjectStore& store, const std::string& path, const std::string& k
 
 Array parse_v3(ObjectStore& store, const std::string& path, const std::string& key, const json& j) {
   Where w{store, key};
-  Array a;
-  a.path = path;
-  a.meta_key = key;
-  a.zarr_format = 3;
+  Array a = named_array(path, key, 3);
   if (j.value("node_type", "") != "array") w.fail("node_type", "expected \"array\"");
   a.shape = int_list(w, need(w, j, "shape"), "shape");
   const json& dt = need(w, j, "data_type");

@@ -15,23 +15,19 @@
 #include "store/level_step.h"
 #include "store/zarr_source.h"
 #include "store_test_util.h"
+#include "zarr_test_util.h"
 
 namespace fs = std::filesystem;
 using namespace gltest;
 
 namespace {
 
-std::string python() {
-  if (const char* e = std::getenv("GRIDLEAP_PYENV")) return std::string(e) + "/bin/python";
-  return std::string(GRIDLEAP_SOURCE_DIR) + "/build/venv-python/bin/python";
-}
-
 // The fixtures, written once for the whole binary (a few seconds of zarr-python).
 const fs::path& fixtures() {
   static fs::path dir = [] {
     fs::path d = fs::temp_directory_path() / ("gridleap-zarr-fixtures-" + std::to_string(::getpid()));
     fs::remove_all(d);
-    std::string cmd = python() + " " + GRIDLEAP_SOURCE_DIR + "/tests/store/zarr_fixtures.py " + d.string() + " 2>&1";
+    std::string cmd = test_python() + " " + GRIDLEAP_SOURCE_DIR + "/tests/store/zarr_fixtures.py " + d.string() + " 2>&1";
     int rc = std::system(cmd.c_str());
     if (rc != 0) ADD_FAILURE() << "zarr_fixtures.py failed (" << cmd << "); run deploy/install-python.sh";
     std::atexit([] { fs::remove_all(fs::temp_directory_path() / ("gridleap-zarr-fixtures-" + std::to_string(::getpid()))); });
@@ -48,7 +44,7 @@ nlohmann::json manifest() {
 class Zarr : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (!fs::exists(python())) GTEST_SKIP() << python() << " missing: run deploy/install-python.sh";
+    if (!fs::exists(test_python())) GTEST_SKIP() << test_python() << " missing: run deploy/install-python.sh";
     m = manifest();
   }
   const nlohmann::json& find(const std::string& name) {

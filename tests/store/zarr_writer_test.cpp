@@ -13,16 +13,12 @@
 #include "store/zarr_source.h"
 #include "store/zarr_writer.h"
 #include "store_test_util.h"
+#include "zarr_test_util.h"
 
 namespace fs = std::filesystem;
 using namespace gltest;
 
 namespace {
-
-std::string python() {
-  if (const char* e = std::getenv("GRIDLEAP_PYENV")) return std::string(e) + "/bin/python";
-  return std::string(GRIDLEAP_SOURCE_DIR) + "/build/venv-python/bin/python";
-}
 
 std::vector<uint8_t> level_of(BrickSource& s, int L) {
   const Dims3& n = s.info().levels[L].dims;
@@ -37,7 +33,7 @@ std::vector<uint8_t> slurp(const std::string& p) {
 }
 
 TEST(ZarrWriter, ExportsReadBackByZarrPythonAndGridleapEqualTheStore) {
-  if (!fs::exists(python())) GTEST_SKIP() << python() << " missing: run deploy/install-python.sh";
+  if (!fs::exists(test_python())) GTEST_SKIP() << test_python() << " missing: run deploy/install-python.sh";
   TempDir dir;
   struct Export {
     std::string store, out;
@@ -70,7 +66,7 @@ TEST(ZarrWriter, ExportsReadBackByZarrPythonAndGridleapEqualTheStore) {
     }
   }
   // One zarr-python run reads them all.
-  std::string cmd = python() + " " + GRIDLEAP_SOURCE_DIR + "/tests/store/zarr_dump.py";
+  std::string cmd = test_python() + " " + GRIDLEAP_SOURCE_DIR + "/tests/store/zarr_dump.py";
   for (size_t i = 0; i < exports.size(); ++i) cmd += (i == 0 || i == 3 ? " +" : " ") + exports[i].out;
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   for (auto& e : exports) {
