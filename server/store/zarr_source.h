@@ -4,7 +4,8 @@
 // with ghosts across chunks. One channel and one time step are read ("URL?c=1&t=0"). Levels
 // are the multiscale's datasets, then levels built in memory from the coarsest as in rendering
 // model section 2 until every axis fits one brick. Value ranges of chunks are learnt as they
-// are decoded and kept beside the cache, so brick_range answers once a chunk has been seen.
+// are decoded and kept beside the cache, so brick_range answers once a chunk has been seen;
+// with GRIDLEAP_RANGE_CACHE=DIR they persist in DIR across runs (never in the image itself).
 #include <atomic>
 #include <memory>
 #include <mutex>
@@ -27,6 +28,7 @@ class ZarrSource : public BrickSource {
   // spec: a local folder, http(s):// or s3:// URL, optionally followed by "?c=N&t=N".
   // Throws Error on unreadable or invalid metadata, UsageError on a bad channel or time step.
   ZarrSource(const std::string& spec, uint64_t cache_bytes);
+  ~ZarrSource() override;
   const SourceInfo& info() const override { return info_; }
   void read_brick(int level, const Dims3& brick, int b, int g, void* out) override;
   std::optional<std::array<double, 2>> brick_range(int level, const Dims3& brick, int b, int g) override;
@@ -35,6 +37,8 @@ class ZarrSource : public BrickSource {
 
   const zarr::Multiscale& multiscale() const { return ms_; }
   int source_levels() const { return int(ms_.levels.size()); }
+  // The file learnt ranges persist in (empty without GRIDLEAP_RANGE_CACHE).
+  const std::string& range_file() const { return range_file_; }
   // Chunk (disk brick) edge per axis x, y, z of a level read from the source.
   const Dims3& chunk_dims(int level) const { return lv_[level].chunk; }
 
@@ -56,6 +60,8 @@ class ZarrSource : public BrickSource {
   // Voxels lo + [0, len) of a level, each coordinate clamped to the level.
   void gather(int level, const Dims3& lo, const Dims3& len, void* out);
   void build_levels();
+  void load_ranges();
+  void save_ranges();
 
   std::string spec_;
   std::unique_ptr<ObjectStore> store_;
@@ -66,6 +72,8 @@ class ZarrSource : public BrickSource {
   SourceInfo info_;
   std::mutex mu_;  // ranges_ and shards_
   std::vector<std::vector<Range>> ranges_;
+  std::string range_file_;  // where learnt ranges persist; empty: they do not
+  bool ranges_dirty_ = false;
   std::unordered_map<std::string, std::shared_ptr<const std::vector<uint64_t>>> shards_;
   std::atomic<uint64_t> io_ns_{0}, dec_ns_{0};
 };

@@ -165,6 +165,35 @@ TEST_F(Zarr, RangesAreLearntFromDecodedChunks) {
   EXPECT_EQ((*mr)[1], 0);
 }
 
+TEST_F(Zarr, LearntRangesPersistInTheCacheFolderOnly) {
+  const auto& c = find("v3_sharded");
+  const std::string spec = c["spec"].get<std::string>();
+  TempDir cache;
+  ::setenv("GRIDLEAP_RANGE_CACHE", cache.path.c_str(), 1);
+  const int b = 16, g = 1;
+  std::vector<uint8_t> buf(size_t((b + 2 * g) * (b + 2 * g) * (b + 2 * g)) * 2);
+  std::optional<std::array<double, 2>> seen;
+  std::string file;
+  {
+    auto src = open_source(spec, 8ull << 20);
+    file = dynamic_cast<ZarrSource&>(*src).range_file();
+    src->read_brick(0, {1, 1, 1}, b, g, buf.data());
+    seen = src->brick_range(0, {1, 1, 1}, b, g);
+    ASSERT_TRUE(seen.has_value());
+  }
+  EXPECT_EQ(fs::path(file).parent_path(), cache.path);
+  EXPECT_TRUE(fs::exists(file));
+  {
+    auto src = open_source(spec, 8ull << 20);
+    EXPECT_EQ(src->brick_range(0, {1, 1, 1}, b, g), seen);  // known before any level-0 read
+    EXPECT_FALSE(src->brick_range(0, {3, 3, 4}, b, g).has_value());
+  }
+  ::unsetenv("GRIDLEAP_RANGE_CACHE");
+  // Nothing was written inside the image.
+  for (auto& e : fs::recursive_directory_iterator(spec))
+    EXPECT_EQ(e.path().string().find("range"), std::string::npos) << e.path();
+}
+
 TEST_F(Zarr, LevelsBeyondTheSourcesAreBuiltAsTheModelSays) {
   const auto& c = find("v2_single_big");
   auto src = open_source(c["spec"].get<std::string>(), 8ull << 20);
