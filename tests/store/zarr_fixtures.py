@@ -1,6 +1,7 @@
 """Writes the OME-Zarr test images with zarr-python and ome-zarr-py, and beside each the arrays
 it wrote (raw, x fastest, host byte order), so the C++ tests compare gridleap's reading with
-what these libraries wrote. Usage: zarr_fixtures.py OUT_DIR; writes OUT_DIR/manifest.json."""
+what these libraries wrote. Usage: zarr_fixtures.py OUT_DIR; writes OUT_DIR/manifest.json,
+whose paths are relative to OUT_DIR (the folder may be renamed)."""
 import json
 import os
 import sys
@@ -81,7 +82,7 @@ def write(name, fmt, levels, names="zyx", sel=None, spacing=(1.0, 1.0, 1.0), ome
         g.attrs.update(attrs)
     else:
         g.attrs.update({"ome": dict(version="0.5", **attrs)})
-    spec = path + (f"?c={sel[0]}&t={sel[1]}" if sel else "")
+    spec = os.path.relpath(path, out) + (f"?c={sel[0]}&t={sel[1]}" if sel else "")
     cases.append({"name": name, "spec": spec, "dtype": str(np.dtype(levels[0].dtype).newbyteorder("=").name),
                   "spacing": list(spacing)[::-1], "levels": raws})
     return path
@@ -161,7 +162,7 @@ try:
     root = zarr.group(store=store)
     write_image(image=img, group=root, axes="zyx", storage_options=dict(chunks=(32, 32, 32)))
     img.tofile(os.path.join(out, "omezarrpy.L0.raw"))
-    cases.append({"name": "omezarrpy", "spec": path, "dtype": "uint16", "spacing": [1.0, 1.0, 1.0],
+    cases.append({"name": "omezarrpy", "spec": os.path.relpath(path, out), "dtype": "uint16", "spacing": [1.0, 1.0, 1.0],
                   "levels": [{"raw": "omezarrpy.L0.raw", "dims": [64, 64, 64]}]})
 except ImportError as e:
     print("ome-zarr-py missing:", e, file=sys.stderr)
@@ -169,7 +170,7 @@ except ImportError as e:
 
 # Bad inputs: the C++ test expects an Error whose message contains `expect`.
 def bad_case(name, expect):
-    bad.append({"name": name, "spec": os.path.join(out, name + ".ome.zarr"), "expect": expect})
+    bad.append({"name": name, "spec": name + ".ome.zarr", "expect": expect})
 
 
 g = zarr.open_group(os.path.join(out, "bad_no_multiscales.ome.zarr"), mode="w", zarr_format=2)
@@ -201,13 +202,13 @@ for name, how in (("bad_corrupt_chunk", "corrupt"), ("bad_truncated_chunk", "tru
     data = open(chunk, "rb").read()
     data = data[: len(data) // 2] if how == "truncate" else data[:16] + bytes(b ^ 0x5A for b in data[16:])
     open(chunk, "wb").write(data)
-    bad.append({"name": name, "spec": p, "expect": "0/1.0.1", "on_read": True})
+    bad.append({"name": name, "spec": os.path.relpath(p, out), "expect": "0/1.0.1", "on_read": True})
 p = write("bad_truncated_shard", 3, [field((32, 32, 32), "<u2")], chunks=(16, 16, 16), shards=(32, 32, 32),
           compressors=ZstdCodec())
 shard = os.path.join(p, "0", "c", "0", "0", "0")
 data = open(shard, "rb").read()
 open(shard, "wb").write(data[:-100])
-bad.append({"name": "bad_truncated_shard", "spec": p, "expect": "0/c/0/0/0", "on_read": True})
+bad.append({"name": "bad_truncated_shard", "spec": os.path.relpath(p, out), "expect": "0/c/0/0/0", "on_read": True})
 
 # Drop the bad cases from the good list (write() registers every image).
 bad_names = {b["name"] for b in bad}

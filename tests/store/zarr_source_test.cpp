@@ -22,19 +22,35 @@ using namespace gltest;
 
 namespace {
 
-// The fixtures, written once for the whole binary (a few seconds of zarr-python).
+// The fixtures, written once (a few seconds of zarr-python) into a folder named by a hash of
+// the script, and shared by every test process that ctest starts: a process that finds the
+// manifest uses it, others write into a folder of their own and rename it into place.
 const fs::path& fixtures() {
   static fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("gridleap-zarr-fixtures-" + std::to_string(::getpid()));
-    fs::remove_all(d);
-    std::string cmd = test_python() + " " + GRIDLEAP_SOURCE_DIR + "/tests/store/zarr_fixtures.py " + d.string() + " 2>&1";
-    int rc = std::system(cmd.c_str());
-    if (rc != 0) ADD_FAILURE() << "zarr_fixtures.py failed (" << cmd << "); run deploy/install-python.sh";
-    std::atexit([] { fs::remove_all(fs::temp_directory_path() / ("gridleap-zarr-fixtures-" + std::to_string(::getpid()))); });
+    const std::string script = std::string(GRIDLEAP_SOURCE_DIR) + "/tests/store/zarr_fixtures.py";
+    std::ifstream in(script, std::ios::binary);
+    std::string text((std::istreambuf_iterator<char>(in)), {});
+    uint64_t h = 1469598103934665603ull;
+    for (unsigned char ch : text + test_python()) h = (h ^ ch) * 1099511628211ull;
+    fs::path d = fs::temp_directory_path() / ("gridleap-zarr-fixtures-" + std::to_string(h));
+    if (fs::exists(d / "manifest.json")) return d;
+    fs::path mine = d.string() + "." + std::to_string(::getpid()) + ".partial";
+    fs::remove_all(mine);
+    std::string cmd = test_python() + " " + script + " " + mine.string() + " 2>&1";
+    if (std::system(cmd.c_str()) != 0) {
+      ADD_FAILURE() << "zarr_fixtures.py failed (" << cmd << "); run deploy/install-python.sh";
+      return mine;
+    }
+    std::error_code ec;
+    fs::rename(mine, d, ec);
+    if (ec) fs::remove_all(mine);  // another process was first
+    // The manifest names the folder it was written in.
     return d;
   }();
   return dir;
 }
+
+std::string spec_of(const nlohmann::json& c) { return (fixtures() / c["spec"].get<std::string>()).string(); }
 
 nlohmann::json manifest() {
   std::ifstream f(fixtures() / "manifest.json");
@@ -77,7 +93,7 @@ TEST_F(Zarr, EveryLevelEqualsWhatZarrPythonWrote) {
   int checked = 0;
   for (auto& c : m["cases"]) {
     SCOPED_TRACE(c["name"].get<std::string>());
-    auto src = open_source(c["spec"].get<std::string>(), 64ull << 20);
+    auto src = open_source(spec_of(c), 64ull << 20);
     ASSERT_NE(dynamic_cast<ZarrSource*>(src.get()), nullptr);
     const SourceInfo& info = src->info();
     EXPECT_EQ(dtype_name(info.dtype), c["dtype"].get<std::string>());
@@ -100,7 +116,7 @@ TEST_F(Zarr, RenderBricksEqualNaiveClampedExtraction) {
   for (const char* name : {"v2_blosc_lz4", "v3_sharded", "v2_planes", "v3_transpose_be", "v2_tczyx"}) {
     SCOPED_TRACE(name);
     const auto& c = find(name);
-    auto src = open_source(c["spec"].get<std::string>(), 8ull << 20);
+    auto src = open_source(spec_of(c), 8ull << 20);
     Vol v = raw_level(c, 0);
     const size_t vs = v.vs();
     for (int b : {16, 32, 64})
@@ -129,7 +145,7 @@ TEST_F(Zarr, RenderBricksEqualNaiveClampedExtraction) {
 
 TEST_F(Zarr, RangesAreLearntFromDecodedChunks) {
   const auto& c = find("v3_sharded");
-  auto src = open_source(c["spec"].get<std::string>(), 8ull << 20);
+  auto src = open_source(spec_of(c), 8ull << 20);
   Vol v = raw_level(c, 0);
   const int b = 16, g = 1;
   // The coarsest level was read for the value range; level 0's chunks are not yet seen.
@@ -157,7 +173,7 @@ TEST_F(Zarr, RangesAreLearntFromDecodedChunks) {
   EXPECT_LE((*r)[1], chi);
   // A brick inside missing chunks is the fill value once read.
   const auto& mc = find("v3_sharded_missing");
-  auto ms = open_source(mc["spec"].get<std::string>(), 8ull << 20);
+  auto ms = open_source(spec_of(mc), 8ull << 20);
   ms->read_brick(0, {3, 3, 3}, b, 0, buf.data());
   auto mr = ms->brick_range(0, {3, 3, 3}, b, 0);
   ASSERT_TRUE(mr.has_value());
@@ -167,7 +183,7 @@ TEST_F(Zarr, RangesAreLearntFromDecodedChunks) {
 
 TEST_F(Zarr, LearntRangesPersistInTheCacheFolderOnly) {
   const auto& c = find("v3_sharded");
-  const std::string spec = c["spec"].get<std::string>();
+  const std::string spec = spec_of(c);
   TempDir cache;
   ::setenv("GRIDLEAP_RANGE_CACHE", cache.path.c_str(), 1);
   const int b = 16, g = 1;
@@ -196,7 +212,7 @@ TEST_F(Zarr, LearntRangesPersistInTheCacheFolderOnly) {
 
 TEST_F(Zarr, LevelsBeyondTheSourcesAreBuiltAsTheModelSays) {
   const auto& c = find("v2_single_big");
-  auto src = open_source(c["spec"].get<std::string>(), 8ull << 20);
+  auto src = open_source(spec_of(c), 8ull << 20);
   Vol v = raw_level(c, 0);
   const std::array<double, 3> sp = c["spacing"].get<std::array<double, 3>>();
   auto want = naive_levels(v, sp, kZarrBuiltLevelBrick);
@@ -213,7 +229,7 @@ TEST_F(Zarr, LevelsBeyondTheSourcesAreBuiltAsTheModelSays) {
 
 TEST_F(Zarr, OwnPyramidThatHalvesTwoAxes) {
   const auto& c = find("v3_xy_pyramid");
-  auto src = open_source(c["spec"].get<std::string>(), 8ull << 20);
+  auto src = open_source(spec_of(c), 8ull << 20);
   const auto& lv = src->info().levels;
   ASSERT_EQ(lv.size(), 3u);
   EXPECT_EQ(lv[1].dims, (Dims3{64, 64, 16}));
@@ -227,7 +243,7 @@ TEST_F(Zarr, OwnPyramidThatHalvesTwoAxes) {
 
 TEST_F(Zarr, OmeZarrPyImageWithItsOwnPyramid) {
   const auto& c = find("omezarrpy");
-  auto src = open_source(c["spec"].get<std::string>(), 8ull << 20);
+  auto src = open_source(spec_of(c), 8ull << 20);
   const auto& info = src->info();
   EXPECT_EQ(info.dims, (Dims3{64, 64, 64}));
   EXPECT_EQ(info.dtype, DType::U16);
@@ -245,7 +261,7 @@ TEST_F(Zarr, OmeZarrPyImageWithItsOwnPyramid) {
 
 TEST_F(Zarr, SelectionOutOfRangeIsAUsageError) {
   const auto& c = find("v2_tczyx");
-  std::string base = c["spec"].get<std::string>();
+  std::string base = spec_of(c);
   base = base.substr(0, base.find('?'));
   EXPECT_THROW(open_source(base + "?c=3", 1 << 20), UsageError);
   EXPECT_THROW(open_source(base + "?t=2", 1 << 20), UsageError);
@@ -255,7 +271,7 @@ TEST_F(Zarr, SelectionOutOfRangeIsAUsageError) {
 
 TEST_F(Zarr, BadInputsFailWithOneLineNamingTheProblem) {
   for (auto& bc : m["bad"]) {
-    std::string name = bc["name"], spec = bc["spec"], expect = bc["expect"];
+    std::string name = bc["name"], spec = spec_of(bc), expect = bc["expect"];
     SCOPED_TRACE(name);
     std::string msg;
     try {
