@@ -82,7 +82,8 @@ void fill_value(std::vector<uint8_t>& v, DType t, double value) {
 // Where each output voxel along one axis comes from: which chunk and which voxel in it.
 struct AxisMap {
   std::vector<int64_t> chunk, local;
-  int64_t first = 0, last = 0;  // chunk range touched
+  int64_t first = 0, last = 0;                 // chunk range touched
+  std::vector<std::vector<int64_t>> members;   // output indices per chunk first..last
 };
 
 AxisMap map_axis(int64_t lo, int64_t len, int64_t n, int64_t C) {
@@ -98,6 +99,8 @@ AxisMap map_axis(int64_t lo, int64_t len, int64_t n, int64_t C) {
     m.first = std::min(m.first, m.chunk[i]);
     m.last = std::max(m.last, m.chunk[i]);
   }
+  m.members.resize(size_t(m.last - m.first + 1));
+  for (int64_t i = 0; i < len; ++i) m.members[size_t(m.chunk[i] - m.first)].push_back(i);
   return m;
 }
 
@@ -482,26 +485,20 @@ void ZarrSource::gather(int level, const Dims3& lo, const Dims3& len, void* out)
       for (int64_t cx = m[0].first; cx <= m[0].last; ++cx) {
         auto v = chunk(level, {cx, cy, cz});
         const uint8_t* src = v->data();
-        for (int64_t k = 0; k < len[2]; ++k) {
-          if (m[2].chunk[k] != cz) continue;
-          for (int64_t j = 0; j < len[1]; ++j) {
-            if (m[1].chunk[j] != cy) continue;
+        const auto& xs = m[0].members[size_t(cx - m[0].first)];
+        for (int64_t k : m[2].members[size_t(cz - m[2].first)])
+          for (int64_t j : m[1].members[size_t(cy - m[1].first)]) {
             uint8_t* row = dst + size_t((k * len[1] + j) * len[0]) * vs;
             size_t srow = size_t((m[2].local[k] * lv.chunk[1] + m[1].local[j]) * lv.chunk[0]);
-            int64_t i = 0;
-            while (i < len[0]) {
-              if (m[0].chunk[i] != cx) {
-                ++i;
-                continue;
-              }
-              // A run of consecutive voxels within the chunk becomes one memcpy.
-              int64_t e = i + 1;
-              while (e < len[0] && m[0].chunk[e] == cx && m[0].local[e] == m[0].local[e - 1] + 1) ++e;
-              std::memcpy(row + size_t(i) * vs, src + (srow + size_t(m[0].local[i])) * vs, size_t(e - i) * vs);
-              i = e;
+            size_t q = 0;
+            while (q < xs.size()) {
+              // A run of consecutive outputs from consecutive chunk voxels becomes one memcpy.
+              size_t e = q + 1;
+              while (e < xs.size() && xs[e] == xs[e - 1] + 1 && m[0].local[xs[e]] == m[0].local[xs[e - 1]] + 1) ++e;
+              std::memcpy(row + size_t(xs[q]) * vs, src + (srow + size_t(m[0].local[xs[q]])) * vs, (e - q) * vs);
+              q = e;
             }
           }
-        }
       }
 }
 
