@@ -13,3 +13,8 @@ if ! "$venv/bin/python" -c "import numpy, pytest, websocket, PIL, gridleap" >/de
   echo "deploy/install-python.sh: pip install client/python[test]" >&2
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -e "$root/client/python[test]"
 fi
+# The store tests run an S3-compatible server (moto in server mode) from this venv.
+if ! "$venv/bin/python" -c "import moto.server, boto3" >/dev/null 2>&1; then
+  echo "deploy/install-python.sh: pip install moto[server]" >&2
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "moto[server]" boto3
+fi

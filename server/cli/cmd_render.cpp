@@ -136,7 +136,12 @@ int run_render(const RenderArgs& a) {
   }
   write_file_atomic(a.out, encode_image(renderer->image(), fmt, bg, a.quality, extras));
   if (!a.stats.empty()) {
-    std::string s = st.to_json().dump(2) + "\n";
+    auto j = st.to_json();
+    CacheStats cs = src->cache_stats();
+    if (cs.fetch_requests > 0)
+      j["transport"] = {{"requests", cs.fetch_requests}, {"bytes", cs.fetch_bytes},
+                        {"retries", cs.fetch_retries}, {"latency_ms", cs.fetch_ms}};
+    std::string s = j.dump(2) + "\n";
     write_file_atomic(a.stats, std::vector<uint8_t>(s.begin(), s.end()));
   }
   if (!st.converged)

@@ -26,6 +26,10 @@ struct CacheStats {
   uint64_t hits = 0, misses = 0, evictions = 0;
   uint64_t bytes = 0, capacity = 0, entries = 0;
   double io_ms = 0, decompress_ms = 0;  // spent on cache misses, cumulative
+  // Remote sources' transport (HTTP, S3), cumulative: requests sent (retries included), body
+  // bytes received, retries, and the summed request latency. Zero for local files.
+  uint64_t fetch_requests = 0, fetch_bytes = 0, fetch_retries = 0;
+  double fetch_ms = 0;
 };
 
 class BrickSource {

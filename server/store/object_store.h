@@ -25,6 +25,17 @@ class ObjectStore {
   virtual std::optional<std::vector<uint8_t>> get(const std::string& key) = 0;
   // Bytes [offset, offset + length) of an object; Error naming url(key) when it is shorter.
   virtual std::vector<uint8_t> get_range(const std::string& key, uint64_t offset, uint64_t length) = 0;
+  // Several ranges of one object, in the order asked. Remote stores coalesce neighbouring ranges
+  // into one request and fetch the rest in parallel; the default reads them one by one.
+  struct Range {
+    uint64_t offset = 0, length = 0;
+  };
+  virtual std::vector<std::vector<uint8_t>> get_ranges(const std::string& key, const std::vector<Range>& ranges) {
+    std::vector<std::vector<uint8_t>> out;
+    out.reserve(ranges.size());
+    for (const Range& r : ranges) out.push_back(get_range(key, r.offset, r.length));
+    return out;
+  }
   // Size in bytes; Error when the object does not exist.
   virtual uint64_t size(const std::string& key) = 0;
   // Where key is, for messages: never contains a credential.

@@ -16,7 +16,17 @@ namespace {
 // A file, or a folder whose keys are relative paths below it.
 class FileObjectStore final : public ObjectStore {
  public:
-  explicit FileObjectStore(std::string root) : root_(std::move(root)) {}
+  // A root that is a file (a .glstore) stays open: its readers ask for many ranges of it, and
+  // one open() per range would cost as much as a small read.
+  explicit FileObjectStore(std::string root) : root_(std::move(root)) {
+    struct stat st{};
+    if (::stat(root_.c_str(), &st) == 0 && S_ISREG(st.st_mode)) root_fd_ = ::open(root_.c_str(), O_RDONLY | O_CLOEXEC);
+  }
+  ~FileObjectStore() override {
+    if (root_fd_ >= 0) ::close(root_fd_);
+  }
+  FileObjectStore(const FileObjectStore&) = delete;
+  FileObjectStore& operator=(const FileObjectStore&) = delete;
 
   std::optional<std::vector<uint8_t>> get(const std::string& key) override {
     int fd = open_fd(key, true);
@@ -38,8 +48,12 @@ class FileObjectStore final : public ObjectStore {
   }
 
   std::vector<uint8_t> get_range(const std::string& key, uint64_t offset, uint64_t length) override {
-    int fd = open_fd(key, false);
     std::vector<uint8_t> out(length);
+    if (key.empty() && root_fd_ >= 0) {
+      read_at(root_fd_, out.data(), out.size(), offset, key);
+      return out;
+    }
+    int fd = open_fd(key, false);
     try {
       read_at(fd, out.data(), out.size(), offset, key);
     } catch (...) {
@@ -86,6 +100,7 @@ class FileObjectStore final : public ObjectStore {
   }
 
   std::string root_;
+  int root_fd_ = -1;
 };
 
 }  // namespace

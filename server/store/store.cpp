@@ -11,27 +11,13 @@
 #include <filesystem>
 
 #include "core/error.h"
+#include "store/object_store.h"
 
 namespace gridleap {
 
 using namespace store;
 
 namespace {
-
-void pread_all(int fd, void* buf, size_t n, uint64_t off, const std::string& path) {
-  auto* p = static_cast<uint8_t*>(buf);
-  while (n > 0) {
-    ssize_t r = ::pread(fd, p, n, off_t(off));
-    if (r < 0) {
-      if (errno == EINTR) continue;
-      throw Error(path + ": read failed: " + std::strerror(errno));
-    }
-    if (r == 0) throw Error(path + ": truncated (unexpected end of file)");
-    p += r;
-    n -= size_t(r);
-    off += uint64_t(r);
-  }
-}
 
 std::string dims_str(const Dims3& d) {
   return std::to_string(d[0]) + "," + std::to_string(d[1]) + "," + std::to_string(d[2]);
@@ -46,73 +32,73 @@ uint64_t now_ns() {
 }  // namespace
 
 Store::Store(const std::string& path) : path_(path) {
-  fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd_ < 0) throw Error(path + ": cannot open store: " + std::strerror(errno));
-  try {
+  if (path.find("://") == std::string::npos) {
+    // A local file keeps the messages of open(2): missing, unreadable, a directory.
+    int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) throw Error(path + ": cannot open store: " + std::strerror(errno));
     struct stat st {};
-    if (::fstat(fd_, &st) != 0) throw Error(path + ": cannot stat: " + std::strerror(errno));
-    if (S_ISDIR(st.st_mode)) throw Error(path + ": is a directory, not a store");
-    file_bytes_ = uint64_t(st.st_size);
-    if (file_bytes_ < kPreludeBytes + kFooterBytes)
-      throw Error(path + ": truncated or not a gridleap store (" + std::to_string(file_bytes_) +
-                  " bytes)");
-    uint8_t prelude[kPreludeBytes];
-    pread_all(fd_, prelude, kPreludeBytes, 0, path);
-    if (std::memcmp(prelude, kMagic, 8) != 0) throw Error(path + ": not a gridleap store (bad magic)");
-    uint32_t version, header_cap;
-    std::memcpy(&version, prelude + 8, 4);
-    std::memcpy(&header_cap, prelude + 12, 4);
-    if (version != kVersion)
-      throw Error(path + ": unsupported store version " + std::to_string(version) + " (this build reads " +
-                  std::to_string(kVersion) + ")");
-    uint8_t fbuf[kFooterBytes];
-    pread_all(fd_, fbuf, kFooterBytes, file_bytes_ - kFooterBytes, path);
-    Footer f;
-    if (!decode_footer(fbuf, f))
-      throw Error(path + ": truncated store (no footer; the index is missing or cut off)");
-    if (kPreludeBytes + header_cap > f.index_offset ||
-        f.index_offset + f.entries * kEntryBytes + kFooterBytes != file_bytes_)
-      throw Error(path + ": truncated or corrupt index (footer does not match the file size)");
-    std::string htext(header_cap, ' ');
-    pread_all(fd_, htext.data(), header_cap, kPreludeBytes, path);
-    if (crc32_of(htext.data(), htext.size()) != f.header_crc)
-      throw Error(path + ": header checksum mismatch");
-    header_ = header_from_json(htext, path);
-    std::vector<uint8_t> ibuf(f.entries * kEntryBytes);
-    pread_all(fd_, ibuf.data(), ibuf.size(), f.index_offset, path);
-    if (crc32_of(ibuf.data(), ibuf.size()) != f.index_crc) throw Error(path + ": index checksum mismatch");
-    // The index lists every brick of every level, level by level, x fastest within a level.
-    uint64_t expected = 0;
-    for (auto& l : header_.levels) {
-      level_first_.push_back(size_t(expected));
-      expected += uint64_t(brick_count(l.dims, header_.brick));
-    }
-    if (expected != f.entries)
-      throw Error(path + ": index has " + std::to_string(f.entries) + " bricks, the header implies " +
-                  std::to_string(expected));
-    entries_.resize(f.entries);
-    for (size_t i = 0; i < entries_.size(); ++i) entries_[i] = decode_entry(&ibuf[i * kEntryBytes]);
-    for (size_t L = 0; L < header_.levels.size(); ++L) {
-      Dims3 g = grid(int(L));
-      size_t i = level_first_[L];
-      for (int64_t z = 0; z < g[2]; ++z)
-        for (int64_t y = 0; y < g[1]; ++y)
-          for (int64_t x = 0; x < g[0]; ++x, ++i) {
-            auto& e = entries_[i];
-            if (e.level != L || e.pos[0] != x || e.pos[1] != y || e.pos[2] != z ||
-                e.offset < kPreludeBytes + header_cap || e.offset + e.csize > f.index_offset)
-              throw Error(path + ": corrupt index entry " + std::to_string(i));
-          }
-    }
-  } catch (...) {
-    ::close(fd_);
-    throw;
+    bool dir = ::fstat(fd, &st) == 0 && S_ISDIR(st.st_mode);
+    ::close(fd);
+    if (dir) throw Error(path + ": is a directory, not a store");
+  }
+  obj_ = open_object_store(path);
+  auto read = [&](uint64_t off, uint64_t n) { return obj_->get_range("", off, n); };
+  file_bytes_ = obj_->size("");
+  if (file_bytes_ < kPreludeBytes + kFooterBytes)
+    throw Error(path + ": truncated or not a gridleap store (" + std::to_string(file_bytes_) +
+                " bytes)");
+  std::vector<uint8_t> prelude = read(0, kPreludeBytes);
+  if (std::memcmp(prelude.data(), kMagic, 8) != 0) throw Error(path + ": not a gridleap store (bad magic)");
+  uint32_t version, header_cap;
+  std::memcpy(&version, prelude.data() + 8, 4);
+  std::memcpy(&header_cap, prelude.data() + 12, 4);
+  if (version != kVersion)
+    throw Error(path + ": unsupported store version " + std::to_string(version) + " (this build reads " +
+                std::to_string(kVersion) + ")");
+  std::vector<uint8_t> fbuf = read(file_bytes_ - kFooterBytes, kFooterBytes);
+  Footer f;
+  if (!decode_footer(fbuf.data(), f))
+    throw Error(path + ": truncated store (no footer; the index is missing or cut off)");
+  if (kPreludeBytes + header_cap > f.index_offset ||
+      f.index_offset + f.entries * kEntryBytes + kFooterBytes != file_bytes_)
+    throw Error(path + ": truncated or corrupt index (footer does not match the file size)");
+  std::vector<uint8_t> hbytes = read(kPreludeBytes, header_cap);
+  std::string htext(hbytes.begin(), hbytes.end());
+  if (crc32_of(htext.data(), htext.size()) != f.header_crc)
+    throw Error(path + ": header checksum mismatch");
+  header_ = header_from_json(htext, path);
+  std::vector<uint8_t> ibuf = read(f.index_offset, f.entries * kEntryBytes);
+  if (crc32_of(ibuf.data(), ibuf.size()) != f.index_crc) throw Error(path + ": index checksum mismatch");
+  // The index lists every brick of every level, level by level, x fastest within a level.
+  uint64_t expected = 0;
+  for (auto& l : header_.levels) {
+    level_first_.push_back(size_t(expected));
+    expected += uint64_t(brick_count(l.dims, header_.brick));
+  }
+  if (expected != f.entries)
+    throw Error(path + ": index has " + std::to_string(f.entries) + " bricks, the header implies " +
+                std::to_string(expected));
+  entries_.resize(f.entries);
+  for (size_t i = 0; i < entries_.size(); ++i) entries_[i] = decode_entry(&ibuf[i * kEntryBytes]);
+  for (size_t L = 0; L < header_.levels.size(); ++L) {
+    Dims3 g = grid(int(L));
+    size_t i = level_first_[L];
+    for (int64_t z = 0; z < g[2]; ++z)
+      for (int64_t y = 0; y < g[1]; ++y)
+        for (int64_t x = 0; x < g[0]; ++x, ++i) {
+          auto& e = entries_[i];
+          if (e.level != L || e.pos[0] != x || e.pos[1] != y || e.pos[2] != z ||
+              e.offset < kPreludeBytes + header_cap || e.offset + e.csize > f.index_offset)
+            throw Error(path + ": corrupt index entry " + std::to_string(i));
+        }
   }
 }
 
-Store::~Store() {
-  if (fd_ >= 0) ::close(fd_);
-}
+Store::~Store() = default;
+
+bool Store::remote() const { return is_remote_url(path_); }
+
+TransportStats Store::transport_stats() const { return obj_->stats(); }
 
 size_t Store::entry_index(int level, const Dims3& pos) const {
   GL_CHECK(level >= 0 && size_t(level) < header_.levels.size());
@@ -143,7 +129,7 @@ uint64_t Store::level_voxels() const {
   return s;
 }
 
-std::vector<uint8_t> Store::read_brick(size_t index) const {
+std::vector<uint8_t> Store::decode_brick(size_t index, const std::vector<uint8_t>& comp) const {
   const IndexEntry& e = entries_.at(index);
   Dims3 sd = stored_dims(int(e.level), {e.pos[0], e.pos[1], e.pos[2]});
   size_t raw = size_t(sd[0] * sd[1] * sd[2]) * dtype_size(header_.vol.dtype);
@@ -152,15 +138,30 @@ std::vector<uint8_t> Store::read_brick(size_t index) const {
            "," + std::to_string(e.pos[1]) + "," + std::to_string(e.pos[2]) + ")";
   };
   uint64_t t0 = now_ns();
-  std::vector<uint8_t> comp(e.csize);
-  pread_all(fd_, comp.data(), comp.size(), e.offset, path_);
-  uint64_t t1 = now_ns();
-  io_ns_ += t1 - t0;
   if (crc32_of(comp.data(), comp.size()) != e.crc) throw Error(where() + " checksum mismatch");
   std::vector<uint8_t> out(raw);
   if (!decompress(header_.codec, comp.data(), comp.size(), out.data(), raw))
     throw Error(where() + " does not decode");
-  dec_ns_ += now_ns() - t1;
+  dec_ns_ += now_ns() - t0;
+  return out;
+}
+
+std::vector<uint8_t> Store::read_brick(size_t index) const {
+  const IndexEntry& e = entries_.at(index);
+  uint64_t t0 = now_ns();
+  std::vector<uint8_t> comp = obj_->get_range("", e.offset, e.csize);
+  io_ns_ += now_ns() - t0;
+  return decode_brick(index, comp);
+}
+
+std::vector<std::vector<uint8_t>> Store::read_bricks(const std::vector<size_t>& indices) const {
+  std::vector<ObjectStore::Range> ranges;
+  for (size_t i : indices) ranges.push_back({entries_.at(i).offset, entries_.at(i).csize});
+  uint64_t t0 = now_ns();
+  auto comp = obj_->get_ranges("", ranges);
+  io_ns_ += now_ns() - t0;
+  std::vector<std::vector<uint8_t>> out;
+  for (size_t k = 0; k < indices.size(); ++k) out.push_back(decode_brick(indices[k], comp[k]));
   return out;
 }
 
@@ -188,7 +189,27 @@ CacheStats StoreSource::cache_stats() const {
   CacheStats s = cache_.stats();
   s.io_ms = store_.io_ms();
   s.decompress_ms = store_.decompress_ms();
+  TransportStats t = store_.transport_stats();
+  s.fetch_requests = t.requests;
+  s.fetch_bytes = t.bytes;
+  s.fetch_retries = t.retries;
+  s.fetch_ms = t.latency_ms;
   return s;
+}
+
+void StoreSource::prefetch(int level, const std::vector<Dims3>& bricks) {
+  // Over a network a round trip costs more than the bytes: the disk bricks not yet cached are
+  // fetched together (neighbours coalesced, the rest in parallel). Local files need no help.
+  if (!store_.remote()) return;
+  std::vector<size_t> missing;
+  for (const Dims3& p : bricks) {
+    size_t idx = store_.entry_index(level, p);
+    if (!cache_.contains(idx)) missing.push_back(idx);
+  }
+  if (missing.size() < 2) return;
+  auto decoded = store_.read_bricks(missing);
+  for (size_t k = 0; k < missing.size(); ++k)
+    cache_.get(missing[k], [&] { return std::make_shared<const std::vector<uint8_t>>(std::move(decoded[k])); });
 }
 
 void StoreSource::check_render_brick(int level, const Dims3& brick, int b, int g) const {
@@ -251,6 +272,13 @@ void StoreSource::read_brick(int level, const Dims3& brick, int b, int g, void* 
   // Hold every disk brick the render brick touches (usually one, up to 8 at corners).
   std::vector<HostCache::Value> held(m[0].distinct.size() * m[1].distinct.size() * m[2].distinct.size());
   std::vector<Dims3> held_dims(held.size());
+  if (held.size() > 1) {
+    std::vector<Dims3> touched;
+    for (int64_t z : m[2].distinct)
+      for (int64_t y : m[1].distinct)
+        for (int64_t x : m[0].distinct) touched.push_back({x, y, z});
+    prefetch(level, touched);
+  }
   for (size_t z = 0; z < m[2].distinct.size(); ++z)
     for (size_t y = 0; y < m[1].distinct.size(); ++y)
       for (size_t x = 0; x < m[0].distinct.size(); ++x) {
@@ -322,9 +350,12 @@ void StoreSource::read_box(int level, const Dims3& lo, const Dims3& hi, void* ou
   const size_t vs = dtype_size(info_.dtype);
   const int64_t ox = hi[0] - lo[0], oy = hi[1] - lo[1];
   auto* dst = static_cast<uint8_t*>(out);
-  // One disk brick at a time, so a large box holds little beyond the cache.
+  // One row of disk bricks at a time, so a large box holds little beyond the cache.
   for (int64_t bz = lo[2] / B; bz <= (hi[2] - 1) / B; ++bz)
-    for (int64_t by = lo[1] / B; by <= (hi[1] - 1) / B; ++by)
+    for (int64_t by = lo[1] / B; by <= (hi[1] - 1) / B; ++by) {
+      std::vector<Dims3> row;
+      for (int64_t bx = lo[0] / B; bx <= (hi[0] - 1) / B; ++bx) row.push_back({bx, by, bz});
+      prefetch(level, row);
       for (int64_t bx = lo[0] / B; bx <= (hi[0] - 1) / B; ++bx) {
         Dims3 p{bx, by, bz};
         auto v = disk_brick(level, p);
@@ -341,6 +372,7 @@ void StoreSource::read_box(int level, const Dims3& lo, const Dims3& hi, void* ou
             std::memcpy(dst + d * vs, v->data() + src * vs, size_t(a1[0] - a0[0]) * vs);
           }
       }
+    }
 }
 
 }  // namespace gridleap

@@ -8,13 +8,15 @@
 
 #include "store/brick_source.h"
 #include "store/host_cache.h"
+#include "store/object_store.h"
 #include "store/store_format.h"
 
 namespace gridleap {
 
 class Store {
  public:
-  // Throws Error naming the file on a missing, truncated or corrupt store.
+  // path is a file or a URL (open_object_store). Throws Error naming it on a missing,
+  // truncated or corrupt store or a failed transfer.
   explicit Store(const std::string& path);
   ~Store();
   Store(const Store&) = delete;
@@ -36,12 +38,17 @@ class Store {
   uint64_t level_voxels() const;
   // The decoded voxels of a disk brick; Error on a checksum mismatch or undecodable bytes.
   std::vector<uint8_t> read_brick(size_t index) const;
+  // Several at once: one batched read (coalesced and parallel on remote stores).
+  std::vector<std::vector<uint8_t>> read_bricks(const std::vector<size_t>& indices) const;
+  bool remote() const;
+  TransportStats transport_stats() const;
   double io_ms() const { return io_ns_.load() / 1e6; }
   double decompress_ms() const { return dec_ns_.load() / 1e6; }
 
  private:
+  std::vector<uint8_t> decode_brick(size_t index, const std::vector<uint8_t>& compressed) const;
   std::string path_;
-  int fd_ = -1;
+  std::unique_ptr<ObjectStore> obj_;
   uint64_t file_bytes_ = 0;
   store::Header header_;
   std::vector<store::IndexEntry> entries_;
@@ -62,6 +69,7 @@ class StoreSource : public BrickSource {
 
  private:
   HostCache::Value disk_brick(int level, const Dims3& pos);
+  void prefetch(int level, const std::vector<Dims3>& bricks);
   void check_render_brick(int level, const Dims3& brick, int b, int g) const;
   Store store_;
   HostCache cache_;
