@@ -1,5 +1,7 @@
 #include "store/host_cache.h"
 
+#include "core/error.h"
+
 namespace gridleap {
 
 HostCache::HostCache(uint64_t capacity_bytes) : capacity_(capacity_bytes) {}
@@ -34,16 +36,56 @@ HostCache::Value HostCache::get(uint64_t key, const std::function<Value()>& load
   {
     std::lock_guard<std::mutex> lk(mu_);
     loading_.erase(key);
-    uint64_t sz = v ? v->size() : 0;
-    if (sz <= capacity_) {
-      lru_.push_front({key, v});
-      map_[key] = lru_.begin();
-      bytes_ += sz;
-      evict_locked();
-    }
+    insert_locked(key, v);
   }
   promise.set_value(v);
   return v;
+}
+
+void HostCache::insert_locked(uint64_t key, const Value& v) {
+  uint64_t sz = v ? v->size() : 0;
+  if (sz > capacity_) return;
+  lru_.push_front({key, v});
+  map_[key] = lru_.begin();
+  bytes_ += sz;
+  evict_locked();
+}
+
+void HostCache::load_many(const std::vector<uint64_t>& keys,
+                          const std::function<std::vector<Value>(const std::vector<uint64_t>&)>& load) {
+  std::vector<uint64_t> claimed;
+  std::vector<std::promise<Value>> promises;
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    for (uint64_t k : keys) {
+      if (map_.count(k) || loading_.count(k)) continue;
+      claimed.push_back(k);
+      promises.emplace_back();
+      loading_.emplace(k, promises.back().get_future().share());
+      ++misses_;
+    }
+  }
+  if (claimed.empty()) return;
+  std::vector<Value> vals;
+  try {
+    vals = load(claimed);
+    GL_CHECK(vals.size() == claimed.size());
+  } catch (...) {
+    std::lock_guard<std::mutex> lk(mu_);
+    for (size_t i = 0; i < claimed.size(); ++i) {
+      loading_.erase(claimed[i]);
+      promises[i].set_exception(std::current_exception());
+    }
+    throw;
+  }
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    for (size_t i = 0; i < claimed.size(); ++i) {
+      loading_.erase(claimed[i]);
+      insert_locked(claimed[i], vals[i]);
+    }
+  }
+  for (size_t i = 0; i < claimed.size(); ++i) promises[i].set_value(vals[i]);
 }
 
 void HostCache::evict_locked() {

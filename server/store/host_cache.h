@@ -24,6 +24,11 @@ class HostCache {
   // The cached value of `key`, or load()'s result, which is then cached (an entry larger than
   // the whole capacity is returned but not kept). Rethrows load()'s exception to every waiter.
   Value get(uint64_t key, const std::function<Value()>& load);
+  // Loads, with one call, those of `keys` that are neither cached nor being loaded, and caches
+  // them; concurrent get()s of those keys wait for this load instead of starting their own. For
+  // sources that fetch several entries cheaper together than one by one (remote stores).
+  void load_many(const std::vector<uint64_t>& keys,
+                 const std::function<std::vector<Value>(const std::vector<uint64_t>&)>& load);
   bool contains(uint64_t key) const;
   CacheStats stats() const;  // hits, misses, evictions, bytes, capacity, entries
   void clear();
@@ -34,6 +39,7 @@ class HostCache {
     Value value;
   };
   void evict_locked();
+  void insert_locked(uint64_t key, const Value& v);
   uint64_t capacity_;
   mutable std::mutex mu_;
   std::list<Entry> lru_;  // front: most recently used

@@ -25,8 +25,10 @@ class ObjectStore {
   virtual std::optional<std::vector<uint8_t>> get(const std::string& key) = 0;
   // Bytes [offset, offset + length) of an object; Error naming url(key) when it is shorter.
   virtual std::vector<uint8_t> get_range(const std::string& key, uint64_t offset, uint64_t length) = 0;
-  // Several ranges of one object, in the order asked. Remote stores coalesce neighbouring ranges
-  // into one request and fetch the rest in parallel; the default reads them one by one.
+  // Several ranges of one object, in the order asked. Remote stores coalesce ranges less than
+  // kCoalesceGap apart into one request and fetch the rest in parallel; the default reads them
+  // one by one.
+  static constexpr uint64_t kCoalesceGap = 64 << 10;
   struct Range {
     uint64_t offset = 0, length = 0;
   };

@@ -23,8 +23,8 @@ class RemoteObjectStore : public ObjectStore {
   uint64_t size(const std::string& key) override;
   TransportStats stats() const override { return http_.stats(); }
 
-  // Ranges closer than this are fetched as one request: a round trip costs more than the gap.
-  static constexpr uint64_t kCoalesceGap = 64 << 10;
+  // Ranges closer than kCoalesceGap are fetched as one request, up to this many bytes: a round
+  // trip costs more than the gap.
   static constexpr uint64_t kCoalesceMax = 16 << 20;
 
  protected:

@@ -92,6 +92,29 @@ Store::Store(const std::string& path) : path_(path) {
             throw Error(path + ": corrupt index entry " + std::to_string(i));
         }
   }
+  by_offset_.resize(entries_.size());
+  for (size_t i = 0; i < by_offset_.size(); ++i) by_offset_[i] = i;
+  std::sort(by_offset_.begin(), by_offset_.end(),
+            [&](size_t a, size_t b) { return entries_[a].offset < entries_[b].offset; });
+}
+
+std::vector<size_t> Store::fill_gaps(std::vector<size_t> idx, uint64_t gap) const {
+  auto off = [&](size_t i) { return entries_[i].offset; };
+  std::sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return off(a) < off(b); });
+  std::vector<size_t> out;
+  for (size_t k = 0; k < idx.size(); ++k) {
+    if (k > 0) {
+      uint64_t end = off(idx[k - 1]) + entries_[idx[k - 1]].csize, next = off(idx[k]);
+      if (next > end && next - end <= gap)
+        for (auto it = std::lower_bound(by_offset_.begin(), by_offset_.end(), end,
+                                        [&](size_t i, uint64_t o) { return off(i) < o; });
+             it != by_offset_.end() && off(*it) < next; ++it)
+          out.push_back(*it);
+    }
+    out.push_back(idx[k]);
+  }
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+  return out;
 }
 
 Store::~Store() = default;
@@ -207,9 +230,13 @@ void StoreSource::prefetch(int level, const std::vector<Dims3>& bricks) {
     if (!cache_.contains(idx)) missing.push_back(idx);
   }
   if (missing.size() < 2) return;
-  auto decoded = store_.read_bricks(missing);
-  for (size_t k = 0; k < missing.size(); ++k)
-    cache_.get(missing[k], [&] { return std::make_shared<const std::vector<uint8_t>>(std::move(decoded[k])); });
+  missing = store_.fill_gaps(missing, ObjectStore::kCoalesceGap);
+  cache_.load_many(std::vector<uint64_t>(missing.begin(), missing.end()), [&](const std::vector<uint64_t>& keys) {
+    auto decoded = store_.read_bricks(std::vector<size_t>(keys.begin(), keys.end()));
+    std::vector<HostCache::Value> v;
+    for (auto& d : decoded) v.push_back(std::make_shared<const std::vector<uint8_t>>(std::move(d)));
+    return v;
+  });
 }
 
 void StoreSource::check_render_brick(int level, const Dims3& brick, int b, int g) const {

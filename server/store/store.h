@@ -40,6 +40,9 @@ class Store {
   std::vector<uint8_t> read_brick(size_t index) const;
   // Several at once: one batched read (coalesced and parallel on remote stores).
   std::vector<std::vector<uint8_t>> read_bricks(const std::vector<size_t>& indices) const;
+  // indices plus the bricks stored between any two of them less than `gap` bytes apart: a
+  // coalesced read fetches those bytes anyway, so they may as well be decoded and kept.
+  std::vector<size_t> fill_gaps(std::vector<size_t> indices, uint64_t gap) const;
   bool remote() const;
   TransportStats transport_stats() const;
   double io_ms() const { return io_ns_.load() / 1e6; }
@@ -53,6 +56,7 @@ class Store {
   store::Header header_;
   std::vector<store::IndexEntry> entries_;
   std::vector<size_t> level_first_;  // index of each level's first entry
+  std::vector<size_t> by_offset_;    // entry indices in file order
   mutable std::atomic<uint64_t> io_ns_{0}, dec_ns_{0};
 };
 
