@@ -25,14 +25,15 @@ class ObjectStore {
   virtual std::optional<std::vector<uint8_t>> get(const std::string& key) = 0;
   // Bytes [offset, offset + length) of an object; Error naming url(key) when it is shorter.
   virtual std::vector<uint8_t> get_range(const std::string& key, uint64_t offset, uint64_t length) = 0;
-  // Several ranges of one object, in the order asked. Remote stores coalesce ranges less than
-  // kCoalesceGap apart into one request and fetch the rest in parallel; the default reads them
-  // one by one.
+  // Several ranges of one object, in the order asked. Remote stores coalesce ranges at most
+  // max_gap bytes apart into one request (the gap's bytes are fetched and dropped) and fetch the
+  // rest in parallel; the default reads them one by one.
   static constexpr uint64_t kCoalesceGap = 64 << 10;
   struct Range {
     uint64_t offset = 0, length = 0;
   };
-  virtual std::vector<std::vector<uint8_t>> get_ranges(const std::string& key, const std::vector<Range>& ranges) {
+  virtual std::vector<std::vector<uint8_t>> get_ranges(const std::string& key, const std::vector<Range>& ranges,
+                                                       uint64_t max_gap = kCoalesceGap) {
     std::vector<std::vector<uint8_t>> out;
     out.reserve(ranges.size());
     for (const Range& r : ranges) out.push_back(get_range(key, r.offset, r.length));

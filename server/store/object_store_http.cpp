@@ -43,7 +43,8 @@ std::vector<uint8_t> RemoteObjectStore::get_range(const std::string& key, uint64
 }
 
 std::vector<std::vector<uint8_t>> RemoteObjectStore::get_ranges(const std::string& key,
-                                                               const std::vector<Range>& ranges) {
+                                                               const std::vector<Range>& ranges,
+                                                               uint64_t max_gap) {
   // Group neighbours (in offset order) into spans; each span is one request.
   std::vector<size_t> order(ranges.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
@@ -57,7 +58,7 @@ std::vector<std::vector<uint8_t>> RemoteObjectStore::get_ranges(const std::strin
     const Range& r = ranges[i];
     if (r.length == 0) continue;
     uint64_t hi = r.offset + r.length;
-    if (!spans.empty() && r.offset <= spans.back().hi + kCoalesceGap &&
+    if (!spans.empty() && r.offset <= spans.back().hi + max_gap &&
         std::max(hi, spans.back().hi) - spans.back().lo <= kCoalesceMax) {
       spans.back().hi = std::max(spans.back().hi, hi);
       spans.back().members.push_back(i);

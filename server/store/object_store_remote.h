@@ -19,12 +19,12 @@ class RemoteObjectStore : public ObjectStore {
  public:
   std::optional<std::vector<uint8_t>> get(const std::string& key) override;
   std::vector<uint8_t> get_range(const std::string& key, uint64_t offset, uint64_t length) override;
-  std::vector<std::vector<uint8_t>> get_ranges(const std::string& key, const std::vector<Range>& ranges) override;
+  std::vector<std::vector<uint8_t>> get_ranges(const std::string& key, const std::vector<Range>& ranges,
+                                               uint64_t max_gap = kCoalesceGap) override;
   uint64_t size(const std::string& key) override;
   TransportStats stats() const override { return http_.stats(); }
 
-  // Ranges closer than kCoalesceGap are fetched as one request, up to this many bytes: a round
-  // trip costs more than the gap.
+  // Coalesced requests stop growing at this many bytes.
   static constexpr uint64_t kCoalesceMax = 16 << 20;
 
  protected:

@@ -181,7 +181,9 @@ std::vector<std::vector<uint8_t>> Store::read_bricks(const std::vector<size_t>& 
   std::vector<ObjectStore::Range> ranges;
   for (size_t i : indices) ranges.push_back({entries_.at(i).offset, entries_.at(i).csize});
   uint64_t t0 = now_ns();
-  auto comp = obj_->get_ranges("", ranges);
+  // Only bricks stored back to back share a request: a gap may hold a brick that another
+  // thread is fetching (the caller chose which neighbours to bring along, fill_gaps).
+  auto comp = obj_->get_ranges("", ranges, 0);
   io_ns_ += now_ns() - t0;
   std::vector<std::vector<uint8_t>> out;
   for (size_t k = 0; k < indices.size(); ++k) out.push_back(decode_brick(indices[k], comp[k]));

@@ -38,7 +38,8 @@ class Store {
   uint64_t level_voxels() const;
   // The decoded voxels of a disk brick; Error on a checksum mismatch or undecodable bytes.
   std::vector<uint8_t> read_brick(size_t index) const;
-  // Several at once: one batched read (coalesced and parallel on remote stores).
+  // Several at once: one batched read (bricks stored back to back in one request, the others in
+  // parallel, on remote stores).
   std::vector<std::vector<uint8_t>> read_bricks(const std::vector<size_t>& indices) const;
   // indices plus the bricks stored between any two of them less than `gap` bytes apart: a
   // coalesced read fetches those bytes anyway, so they may as well be decoded and kept.

@@ -117,3 +117,49 @@ TEST(HostCache, ManyThreadsStayWithinBound) {
   EXPECT_EQ(s.bytes, s.entries * 512);
   EXPECT_GT(s.evictions, 0u);
 }
+
+TEST(HostCache, LoadManyLoadsOnlyWhatIsMissingAndConcurrentGetsWait) {
+  HostCache c(1 << 20);
+  c.get(2, [] { return blob(10, 2); });
+  std::atomic<bool> in_load{false}, release{false};
+  std::vector<uint64_t> asked;
+  std::thread batch([&] {
+    c.load_many({1, 2, 3}, [&](const std::vector<uint64_t>& keys) {
+      asked = keys;
+      in_load = true;
+      while (!release) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      std::vector<HostCache::Value> v;
+      for (uint64_t k : keys) v.push_back(blob(10, uint8_t(k)));
+      return v;
+    });
+  });
+  while (!in_load) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  // Key 3 is being loaded by the batch: this get must wait for it, not load it again.
+  int own_loads = 0;
+  std::thread getter([&] {
+    auto v = c.get(3, [&] {
+      ++own_loads;
+      return blob(10, 99);
+    });
+    EXPECT_EQ((*v)[0], 3);
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  release = true;
+  batch.join();
+  getter.join();
+  EXPECT_EQ(asked, (std::vector<uint64_t>{1, 3}));
+  EXPECT_EQ(own_loads, 0);
+  EXPECT_TRUE(c.contains(1));
+  EXPECT_TRUE(c.contains(3));
+  EXPECT_EQ(c.stats().misses, 3u);  // 2 on its own, then 1 and 3 in the batch
+}
+
+TEST(HostCache, LoadManyErrorsReachWaitersAndCacheNothing) {
+  HostCache c(1 << 20);
+  EXPECT_THROW(c.load_many({5, 6}, [](const std::vector<uint64_t>&) -> std::vector<HostCache::Value> {
+    throw std::runtime_error("fetch failed");
+  }),
+               std::runtime_error);
+  EXPECT_FALSE(c.contains(5));
+  EXPECT_EQ((*c.get(5, [] { return blob(4, 5); }))[0], 5);
+}

@@ -109,6 +109,37 @@ TEST_F(HttpStore, InfoExtractAndRenderEqualTheLocalFile) {
   EXPECT_FALSE(nlohmann::json::parse(slurp(work.file("l.json"))).contains("transport"));
 }
 
+TEST_F(HttpStore, ReadingEveryBrickFetchesEachByteOnce) {
+  StoreSource src(nginx->url("vol.glstore"), 64 << 20);
+  const Store& st = src.store();
+  uint64_t bricks_bytes = 0;
+  for (auto& e : st.entries()) bricks_bytes += e.csize;
+  uint64_t after_open = src.cache_stats().fetch_bytes;
+  // Render bricks of 16 with ghosts touch up to 8 disk bricks each, on several threads at once.
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t)
+    threads.emplace_back([&, t] {
+      std::vector<uint8_t> out(20 * 20 * 20);
+      for (int level = 0; level < 3; ++level) {
+        Dims3 g = st.grid(level);
+        for (int64_t z = 0; z < g[2]; ++z)
+          for (int64_t y = 0; y < g[1]; ++y)
+            for (int64_t x = (t + y + z) % 4; x < g[0]; x += 4) src.read_brick(level, {x, y, z}, 16, 2, out.data());
+      }
+    });
+  for (auto& t : threads) t.join();
+  CacheStats cs = src.cache_stats();
+  EXPECT_EQ(cs.misses, st.entries().size());
+  EXPECT_LE(cs.fetch_bytes - after_open, bricks_bytes + bricks_bytes / 5);
+  EXPECT_LT(cs.fetch_requests, 5 + st.entries().size());
+  // Every voxel equals the local file's.
+  StoreSource local(store, 64 << 20);
+  std::vector<uint8_t> a(64 * 64 * 64), b(a.size());
+  src.read_box(0, {0, 0, 0}, {64, 64, 64}, a.data());
+  local.read_box(0, {0, 0, 0}, {64, 64, 64}, b.data());
+  EXPECT_EQ(a, b);
+}
+
 TEST_F(HttpStore, ForbiddenAndMissingAreClearErrorsWithoutRetries) {
   auto os = open_object_store(nginx->url("forbidden/vol.glstore"));
   std::string err = error_of([&] { os->get(""); });
