@@ -109,6 +109,15 @@ TEST_F(HttpStore, InfoExtractAndRenderEqualTheLocalFile) {
   EXPECT_FALSE(nlohmann::json::parse(slurp(work.file("l.json"))).contains("transport"));
 }
 
+TEST_F(HttpStore, VulkanRenderEqualsTheLocalFile) {
+  std::string args = " --engine vulkan --size 96x64";
+  auto lr = run_gridleap("render " + store + " -o " + work.file("l.png") + args, work);
+  auto rr = run_gridleap("render " + nginx->url("vol.glstore") + " -o " + work.file("r.png") + args, work);
+  ASSERT_EQ(lr.rc, 0) << lr.err;
+  ASSERT_EQ(rr.rc, 0) << rr.err;
+  EXPECT_EQ(slurp(work.file("l.png")), slurp(work.file("r.png")));
+}
+
 TEST_F(HttpStore, ReadingEveryBrickFetchesEachByteOnce) {
   StoreSource src(nginx->url("vol.glstore"), 64 << 20);
   const Store& st = src.store();
