@@ -175,6 +175,10 @@ HttpResponse HttpClient::perform(const HttpRequest& req) {
     curl_easy_setopt(h, CURLOPT_HEADERDATA, &resp);
     curl_easy_setopt(h, CURLOPT_ACCEPT_ENCODING, "identity");
     if (req.method == "HEAD") curl_easy_setopt(h, CURLOPT_NOBODY, 1L);
+    if (req.follow_redirects) {
+      curl_easy_setopt(h, CURLOPT_FOLLOWLOCATION, 1L);
+      curl_easy_setopt(h, CURLOPT_MAXREDIRS, 5L);
+    }
     std::string range;
     if (req.range) {
       GL_CHECK(req.range->length > 0);

@@ -139,6 +139,7 @@ class HttpObjectStore final : public RemoteObjectStore {
     HttpRequest r;
     r.url = (key.empty() ? base_ : base_ + "/" + sigv4::uri_encode(key, true)) + query_;
     r.shown = url(key);
+    r.follow_redirects = true;
     return r;
   }
 

@@ -19,15 +19,6 @@ std::vector<uint8_t> file_bytes(const std::string& p) {
   return std::vector<uint8_t>(s.begin(), s.end());
 }
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
-
 // Each test gets a fresh folder with a store, served by nginx.
 class HttpStore : public ::testing::Test {
  protected:
@@ -54,6 +45,7 @@ TEST_F(HttpStore, BytesRangesAndCoalescing) {
   ASSERT_TRUE(whole);
   EXPECT_EQ(*whole, want);
   EXPECT_FALSE(os->get("missing.glstore"));
+  EXPECT_EQ(os->get_range("moved.glstore", 5, 20), std::vector<uint8_t>(want.begin() + 5, want.begin() + 25));
   for (uint64_t off : {uint64_t(0), uint64_t(1), uint64_t(want.size() / 3), uint64_t(want.size() - 7)}) {
     auto got = os->get_range("vol.glstore", off, 7);
     EXPECT_EQ(got, std::vector<uint8_t>(want.begin() + long(off), want.begin() + long(off) + 7)) << off;

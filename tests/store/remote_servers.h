@@ -14,6 +14,7 @@
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -125,7 +126,8 @@ inline std::string test_script(const std::string& name) {
 }
 
 // nginx serving `root` on a loopback port: one process (master_process off) in the foreground,
-// its config, logs and temp folders in a private directory. `/forbidden/` answers 403.
+// its config, logs and temp folders in a private directory. `/forbidden/` answers 403,
+// `/moved.glstore` redirects to `/vol.glstore`.
 struct Nginx {
   TempDir dir;
   int port = 0;
@@ -147,7 +149,8 @@ struct Nginx {
                                      << "/proxy;\n  fastcgi_temp_path " << d << "/fcgi;\n  uwsgi_temp_path " << d
                                      << "/uwsgi;\n  scgi_temp_path " << d << "/scgi;\n"
                                      << "  server {\n    listen 127.0.0.1:" << port << ";\n    root " << root
-                                     << ";\n    location /forbidden/ { deny all; }\n  }\n}\n";
+                                     << ";\n    location /forbidden/ { deny all; }\n"
+                                     << "    location = /moved.glstore { return 302 /vol.glstore; }\n  }\n}\n";
     proc = Child({exe, "-p", d, "-c", d + "/nginx.conf", "-e", d + "/error.log"}, {}, d + "/stdout.log");
     if (!wait_listening(proc, port, 10)) why_not = "nginx did not start: " + slurp(d + "/error.log");
   }
@@ -219,6 +222,16 @@ struct Moto {
 }  // namespace gltest
 
 namespace gltest {
+
+// What f throws, or "(no error)".
+inline std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
 
 struct CliResult {
   int rc = -1;
