@@ -194,6 +194,9 @@ HttpResponse HttpClient::perform(const HttpRequest& req) {
 
     auto t0 = std::chrono::steady_clock::now();
     CURLcode rc = curl_easy_perform(h);
+    // The handle goes back to the pool: it must not keep pointers into this attempt's locals.
+    curl_easy_setopt(h, CURLOPT_HTTPHEADER, nullptr);
+    curl_easy_setopt(h, CURLOPT_ERRORBUFFER, nullptr);
     curl_slist_free_all(hdrs);
     ++requests_;
     latency_us_ += uint64_t(std::chrono::duration_cast<std::chrono::microseconds>(
