@@ -8,12 +8,23 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(GRIDLEAP_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(GRIDLEAP_TESTS "Build the tests" ON)
+# libFuzzer harnesses (tests/fuzz): needs clang; builds only the parsing libraries they drive.
+option(GRIDLEAP_FUZZ "Build the libFuzzer harnesses of tests/fuzz (clang) and nothing else" OFF)
 
 if(GRIDLEAP_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(GRIDLEAP_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "GRIDLEAP_FUZZ needs clang (cmake --preset fuzz)")
+  endif()
+  # Libraries get the coverage instrumentation; only the harnesses link libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Under the sanitizers (deploy/test.sh, CI), targets whose code is templates and I/O (Beast,
 # CLI11, JSON, valijson: the net and batch libraries, the CLI, their tests) compile at -O0: their
@@ -36,6 +47,13 @@ set(GRIDLEAP_VERSION_STRING ${PROJECT_VERSION})
 
 # Each library lives in its own folder; sources are globbed so adding a file needs no CMake edit.
 add_subdirectory(server/core)
+if(GRIDLEAP_FUZZ)
+  foreach(lib store image)
+    add_subdirectory(server/${lib})
+  endforeach()
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
 # A library folder joins the build once it has sources (folders fill in as work lands).
 foreach(lib store image render batch net)
   file(GLOB _srcs ${CMAKE_CURRENT_SOURCE_DIR}/server/${lib}/*.cpp)

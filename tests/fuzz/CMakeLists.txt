@@ -1,0 +1,41 @@
+# libFuzzer harnesses (GRIDLEAP_FUZZ, preset `fuzz`; tests/fuzz/run.sh runs them). The stream
+# protocol and the batch job parser are compiled here from their sources, without the server
+# and the renderer they live beside (Vulkan, Beast): only the parsers the harnesses drive.
+set(NET ${GRIDLEAP_ROOT}/server/net)
+file(GLOB PROTO_FILES CONFIGURE_DEPENDS ${GRIDLEAP_ROOT}/proto/schemas/*.json ${GRIDLEAP_ROOT}/proto/openapi.json
+  ${GRIDLEAP_ROOT}/proto/frame.md)
+set(PROTO_EMBED ${CMAKE_CURRENT_BINARY_DIR}/proto_embed.cpp)
+string(REPLACE ";" "|" PROTO_FILES_ARG "${PROTO_FILES}")
+add_custom_command(
+  OUTPUT ${PROTO_EMBED}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${PROTO_EMBED} -DROOT=${GRIDLEAP_ROOT}/proto
+          "-DFILES=${PROTO_FILES_ARG}" -P ${NET}/embed.cmake
+  DEPENDS ${PROTO_FILES} ${NET}/embed.cmake
+  VERBATIM)
+add_library(gridleap_fuzz_protocol STATIC ${NET}/protocol.cpp ${PROTO_EMBED})
+target_link_libraries(gridleap_fuzz_protocol PUBLIC gridleap_core)
+
+set(SCHEMA_FILE ${GRIDLEAP_ROOT}/proto/batch-job.schema.json)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${SCHEMA_FILE})
+file(READ ${SCHEMA_FILE} GRIDLEAP_BATCH_SCHEMA)
+file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/gen/batch_schema.h
+  CONTENT "#pragma once\nnamespace gridleap::batch {\ninline constexpr const char* kJobSchema = R\"SCHEMA(@GRIDLEAP_BATCH_SCHEMA@)SCHEMA\";\n}\n"
+  @ONLY)
+add_library(gridleap_fuzz_job STATIC ${GRIDLEAP_ROOT}/server/batch/job.cpp)
+target_include_directories(gridleap_fuzz_job PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/gen)
+target_link_libraries(gridleap_fuzz_job PUBLIC gridleap_core gridleap_image gridleap_store)
+
+function(gridleap_fuzzer name)
+  add_executable(fuzz_${name} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_${name}.cpp)
+  target_link_libraries(fuzz_${name} PRIVATE ${ARGN})
+  target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
+endfunction()
+
+foreach(reader raw nrrd nifti tiff glstore)
+  gridleap_fuzzer(${reader} gridleap_store)
+endforeach()
+gridleap_fuzzer(core_json gridleap_core)
+gridleap_fuzzer(frame gridleap_fuzz_protocol)
+gridleap_fuzzer(stream_message gridleap_fuzz_protocol)
+gridleap_fuzzer(render_request gridleap_fuzz_protocol gridleap_image)
+gridleap_fuzzer(batch_job gridleap_fuzz_job)
