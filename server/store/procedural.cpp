@@ -4,8 +4,11 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <type_traits>
+#include <vector>
 
 #include "core/error.h"
+#include "store/downsample.h"
 
 namespace gridleap {
 
@@ -59,6 +62,13 @@ inline float marschner_lobb(double x, double y, double z) {
 }
 
 enum class Field { Mandelbulb, MarschnerLobb };
+
+// A coarse voxel is the mean of its children (rendering model section 2), recursively down to
+// level 0. Evaluating all of a level-L voxel's 8^L level-0 samples would make coarse bricks
+// cost as much as the whole finest level below them, so the section-2 cascade starts from the
+// field point-sampled this many levels finer: levels up to it are exact, coarser ones average
+// 8^2 = 64 samples per voxel (docs/rendering.md gives the PSNR against the exact pyramid).
+constexpr int kSupersampleLevels = 2;
 
 int64_t parse_int(const std::string& spec, const std::string& key, const std::string& v) {
   int64_t out = 0;
@@ -134,14 +144,20 @@ class ProceduralSource : public BrickSource {
     for (int a = 0; a < 3; ++a)
       if (brick[a] < 0 || brick[a] >= gr[a])
         throw UsageError(info_.spec + ": render brick outside level " + std::to_string(level));
+    // The voxels the clamped brick covers, once each, then gathered with the ghost clamp.
     const int64_t len = b + 2 * g;
-    std::vector<double> c[3];
+    Dims3 lo, hi;
+    std::vector<int64_t> idx[3];
     for (int a = 0; a < 3; ++a) {
-      c[a].resize(len);
-      for (int64_t i = 0; i < len; ++i)
-        c[a][i] = coord(std::clamp(brick[a] * b - g + i, int64_t(0), n[a] - 1), n[a]);
+      lo[a] = std::clamp(brick[a] * b - g, int64_t(0), n[a] - 1);
+      hi[a] = std::clamp(brick[a] * b - g + len, int64_t(1), n[a]);
+      idx[a].resize(size_t(len));
+      for (int64_t i = 0; i < len; ++i) idx[a][i] = std::clamp(brick[a] * b - g + i, lo[a], hi[a] - 1) - lo[a];
     }
-    fill(c, {len, len, len}, out);
+    if (field_ == Field::Mandelbulb)
+      gather<uint8_t>(level, lo, hi, idx, static_cast<uint8_t*>(out));
+    else
+      gather<float>(level, lo, hi, idx, static_cast<float*>(out));
   }
 
   std::optional<std::array<double, 2>> brick_range(int, const Dims3&, int, int) override {
@@ -154,14 +170,14 @@ class ProceduralSource : public BrickSource {
     for (int a = 0; a < 3; ++a)
       if (lo[a] < 0 || hi[a] > n[a] || lo[a] >= hi[a])
         throw UsageError(info_.spec + ": box is empty or outside level " + std::to_string(level));
-    std::vector<double> c[3];
-    Dims3 len;
-    for (int a = 0; a < 3; ++a) {
-      len[a] = hi[a] - lo[a];
-      c[a].resize(len[a]);
-      for (int64_t i = 0; i < len[a]; ++i) c[a][i] = coord(lo[a] + i, n[a]);
+    size_t count = size_t((hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]));
+    if (field_ == Field::Mandelbulb) {
+      auto v = box<uint8_t>(level, lo, hi);
+      std::memcpy(out, v.data(), count);
+    } else {
+      auto v = box<float>(level, lo, hi);
+      std::memcpy(out, v.data(), count * sizeof(float));
     }
-    fill(c, len, out);
   }
 
  private:
@@ -175,19 +191,60 @@ class ProceduralSource : public BrickSource {
     double u = (double(i) + 0.5) / double(n);
     return field_ == Field::Mandelbulb ? (2 * u - 1) * kBulbExtent : 2 * u - 1;
   }
-  void fill(const std::vector<double> (&c)[3], const Dims3& len, void* out) const {
-    size_t o = 0;
-    if (field_ == Field::Mandelbulb) {
-      auto* d = static_cast<uint8_t*>(out);
-      for (int64_t k = 0; k < len[2]; ++k)
-        for (int64_t j = 0; j < len[1]; ++j)
-          for (int64_t i = 0; i < len[0]; ++i) d[o++] = mandelbulb(c[0][i], c[1][j], c[2][k]);
-    } else {
-      auto* d = static_cast<float*>(out);
-      for (int64_t k = 0; k < len[2]; ++k)
-        for (int64_t j = 0; j < len[1]; ++j)
-          for (int64_t i = 0; i < len[0]; ++i) d[o++] = marschner_lobb(c[0][i], c[1][j], c[2][k]);
+  template <class T>
+  T sample(double x, double y, double z) const {
+    if constexpr (std::is_same_v<T, uint8_t>)
+      return mandelbulb(x, y, z);
+    else
+      return marschner_lobb(x, y, z);
+  }
+  // Voxels [lo, hi) of `level`, x fastest: the field at the voxel centres of a finer level,
+  // brought up to this one by the section-2 means (the importer's downsampling).
+  template <class T>
+  std::vector<T> box(int level, Dims3 lo, Dims3 hi) const {
+    const int base = std::max(0, level - kSupersampleLevels);
+    for (int L = level; L > base; --L)
+      for (int a = 0; a < 3; ++a)
+        if (info_.levels[L].halved[a]) {
+          lo[a] *= 2;
+          hi[a] = std::min(2 * hi[a], info_.levels[L - 1].dims[a]);
+        }
+    Dims3 len{hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]};
+    std::vector<double> c[3];
+    for (int a = 0; a < 3; ++a) {
+      c[a].resize(size_t(len[a]));
+      for (int64_t i = 0; i < len[a]; ++i) c[a][i] = coord(lo[a] + i, info_.levels[base].dims[a]);
     }
+    std::vector<T> v(size_t(len[0] * len[1] * len[2]));
+    size_t o = 0;
+    for (int64_t k = 0; k < len[2]; ++k)
+      for (int64_t j = 0; j < len[1]; ++j)
+        for (int64_t i = 0; i < len[0]; ++i) v[o++] = sample<T>(c[0][i], c[1][j], c[2][k]);
+    // lo is even on every halved axis, so the box's pairs are the level's children.
+    for (int L = base + 1; L <= level; ++L) {
+      const auto& h = info_.levels[L].halved;
+      Dims3 cl;
+      for (int a = 0; a < 3; ++a) cl[a] = h[a] ? (len[a] + 1) / 2 : len[a];
+      std::vector<T> next(size_t(cl[0] * cl[1] * cl[2]));
+      const size_t slice = size_t(len[0] * len[1]), cslice = size_t(cl[0] * cl[1]);
+      for (int64_t K = 0; K < cl[2]; ++K) {
+        int64_t z0 = h[2] ? 2 * K : K;
+        const T* b = h[2] && z0 + 1 < len[2] ? &v[(z0 + 1) * slice] : nullptr;
+        downsample_slice(&v[z0 * slice], b, len[0], len[1], h[0], h[1], &next[K * cslice]);
+      }
+      v = std::move(next);
+      len = cl;
+    }
+    return v;
+  }
+  template <class T>
+  void gather(int level, const Dims3& lo, const Dims3& hi, const std::vector<int64_t> (&idx)[3], T* out) const {
+    std::vector<T> v = box<T>(level, lo, hi);
+    const int64_t nx = hi[0] - lo[0], ny = hi[1] - lo[1];
+    size_t o = 0;
+    for (int64_t k : idx[2])
+      for (int64_t j : idx[1])
+        for (int64_t i : idx[0]) out[o++] = v[size_t((k * ny + j) * nx + i)];
   }
 
   Field field_;

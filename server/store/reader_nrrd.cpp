@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 
 #include "core/error.h"
@@ -63,6 +64,12 @@ std::unique_ptr<VolumeReader> open_nrrd(const std::string& path) {
   h.nio->path = airStrdup(dir.c_str());
   h.header = std::fopen(path.c_str(), "rb");
   if (!h.header) throw Error(path + ": cannot open");
+  // teem leaks its line buffer when the first line is not a NRRD magic (found by fuzzing), so
+  // that case is refused before it reads anything.
+  char magic[7] = {};
+  if (std::fread(magic, 1, sizeof magic, h.header) != sizeof magic || std::memcmp(magic, "NRRD000", 7) != 0)
+    throw Error(path + ": not a NRRD file (no NRRD000x magic)");
+  std::rewind(h.header);
   if (nrrdRead(h.nrrd, h.header, h.nio)) {
     std::string why = take_biff();
     // teem opens the data file while reading the header; that failure is not the header's.

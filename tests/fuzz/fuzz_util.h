@@ -17,13 +17,22 @@
 
 namespace gridleap::fuzz {
 
-// A folder of this process, emptied between inputs.
+// A folder of this process, emptied between inputs; in memory where there is /dev/shm (a disk
+// write per input would be most of a reader harness's time).
 inline const std::filesystem::path& scratch_dir() {
   static const std::filesystem::path dir = [] {
-    auto d = std::filesystem::temp_directory_path() / ("gridleap-fuzz-" + std::to_string(::getpid()));
+    std::filesystem::path base = std::filesystem::is_directory("/dev/shm") ? std::filesystem::path("/dev/shm")
+                                                                            : std::filesystem::temp_directory_path();
+    auto d = base / ("gridleap-fuzz-" + std::to_string(::getpid()));
     std::filesystem::create_directories(d);
     return d;
   }();
+  static const struct Remove {
+    ~Remove() {
+      std::error_code ec;
+      std::filesystem::remove_all(dir, ec);
+    }
+  } remove;
   return dir;
 }
 
@@ -43,8 +52,8 @@ inline void clear_scratch() {
 inline void read_volume(VolumeReader& r, size_t budget = size_t(16) << 20) {
   const VolumeInfo& v = r.info();
   GL_CHECK(v.dims[0] > 0 && v.dims[1] > 0 && v.dims[2] > 0);
+  if (double(v.dims[0]) * double(v.dims[1]) * double(dtype_size(v.dtype)) > double(budget)) return;
   size_t slice = size_t(v.dims[0]) * size_t(v.dims[1]) * dtype_size(v.dtype);
-  if (slice > budget) return;
   std::vector<uint8_t> buf(slice);
   for (int64_t z = 0; z < v.dims[2] && size_t(z + 1) * slice <= budget; ++z) r.read_slices(z, 1, buf.data());
 }

@@ -1,6 +1,7 @@
 #include <cmath>
 
 #include "store/brick_source.h"
+#include "store/importer.h"
 #include "store_test_util.h"
 
 using namespace gridleap;
@@ -36,9 +37,28 @@ int bulb(double px, double py, double pz) {
 
 double centre(int64_t i, int64_t n, double extent) { return ((i + 0.5) / double(n) * 2 - 1) * extent; }
 
+// Level L of a source as a test volume.
+Vol level_of(BrickSource& src, int L) {
+  Vol v;
+  v.dims = src.info().levels[size_t(L)].dims;
+  v.dtype = src.info().dtype;
+  v.data.resize(v.count() * v.vs());
+  src.read_box(L, {0, 0, 0}, v.dims, v.data.data());
+  return v;
+}
+
+double psnr(const Vol& a, const Vol& b, double peak) {
+  double se = 0;
+  for (int64_t z = 0; z < a.dims[2]; ++z)
+    for (int64_t y = 0; y < a.dims[1]; ++y)
+      for (int64_t x = 0; x < a.dims[0]; ++x) se += std::pow(a.at(x, y, z) - b.at(x, y, z), 2);
+  double mse = se / double(a.count());
+  return mse == 0 ? INFINITY : 10 * std::log10(peak * peak / mse);
+}
+
 }  // namespace
 
-TEST(Procedural, MarschnerLobbEveryLevelSamplesTheFieldAtVoxelCentres) {
+TEST(Procedural, MarschnerLobbLevel0SamplesTheFieldAtVoxelCentres) {
   auto src = open_source("procedural:marschner-lobb?size=100");
   const SourceInfo& info = src->info();
   EXPECT_EQ(info.id, "marschner-lobb");
@@ -47,7 +67,8 @@ TEST(Procedural, MarschnerLobbEveryLevelSamplesTheFieldAtVoxelCentres) {
   EXPECT_EQ(info.value_range, (std::array<double, 2>{0, 1}));
   ASSERT_EQ(info.levels.size(), 2u);  // 100 -> 50 fits a 64 brick
   EXPECT_EQ(info.levels[1].dims, (Dims3{50, 50, 50}));
-  for (size_t L = 0; L < info.levels.size(); ++L) {
+  {  // level 0; the coarse levels are means (CoarseLevelsAreTheMeansOfTheirChildren)
+    const size_t L = 0;
     Dims3 n = info.levels[L].dims;
     std::vector<float> got(size_t(n[0] * n[1] * n[2]));
     src->read_box(int(L), {0, 0, 0}, n, got.data());
@@ -69,7 +90,8 @@ TEST(Procedural, MandelbulbMatchesTheSphericalFormula) {
   EXPECT_EQ(info.value_range, (std::array<double, 2>{0, 255}));
   ASSERT_EQ(info.levels.size(), 3u);  // 96, 48, 24
   size_t total = 0, differ = 0, inside = 0, empty = 0;
-  for (size_t L = 0; L < info.levels.size(); ++L) {
+  {  // level 0; the coarse levels are means (CoarseLevelsAreTheMeansOfTheirChildren)
+    const size_t L = 0;
     Dims3 n = info.levels[L].dims;
     std::vector<uint8_t> got(size_t(n[0] * n[1] * n[2]));
     src->read_box(int(L), {0, 0, 0}, n, got.data());
@@ -91,21 +113,72 @@ TEST(Procedural, MandelbulbMatchesTheSphericalFormula) {
   EXPECT_GT(double(empty) / total, 0.3);  // empty space around it
 }
 
+// Rendering model section 2: a coarse voxel is the mean of its children. Against the pyramid the
+// importer builds from the same field's level 0, and the model's naive one-voxel-at-a-time
+// definition: levels 1 and 2 exactly, coarser ones (the field sampled two levels finer) within
+// a PSNR that point sampling the voxel centres does not reach.
+TEST(Procedural, CoarseLevelsAreTheMeansOfTheirChildren) {
+  struct Case {
+    const char* spec;
+    double peak, extent;
+  };
+  for (const Case& c : {Case{"procedural:mandelbulb?size=100&brick=16", 255, 1.2},
+                        Case{"procedural:marschner-lobb?size=100&brick=16", 1, 1}}) {
+    SCOPED_TRACE(c.spec);
+    auto src = open_source(c.spec);
+    const SourceInfo& info = src->info();
+    ASSERT_EQ(info.levels.size(), 4u);  // 100, 50, 25, 13
+    Vol l0 = level_of(*src, 0);
+    std::vector<Vol> naive = naive_levels(l0, info.spacing, 16);
+    TempDir tmp;
+    MemReader reader(l0);
+    ImportOptions io;
+    io.brick = 16;
+    io.progress = false;
+    import_volume(reader, io, tmp.file("same.glstore"));
+    auto imported = open_source(tmp.file("same.glstore"), 64ull << 20);
+    ASSERT_EQ(imported->info().levels.size(), info.levels.size());
+    for (int L = 1; L < int(info.levels.size()); ++L) {
+      Vol got = level_of(*src, L), store = level_of(*imported, L);
+      ASSERT_EQ(0, std::memcmp(store.data.data(), naive[size_t(L)].data.data(), store.data.size()));
+      Vol centres = got;
+      size_t o = 0;
+      for (int64_t z = 0; z < got.dims[2]; ++z)
+        for (int64_t y = 0; y < got.dims[1]; ++y)
+          for (int64_t x = 0; x < got.dims[0]; ++x, ++o) {
+            double cx = centre(x, got.dims[0], c.extent), cy = centre(y, got.dims[1], c.extent),
+                   cz = centre(z, got.dims[2], c.extent);
+            store_value(centres, o, c.peak == 1 ? ml(cx, cy, cz) : bulb(cx, cy, cz));
+          }
+      double p = psnr(got, store, c.peak), p_centres = psnr(centres, store, c.peak);
+      std::printf("%s level %d: PSNR %.1f dB against the imported pyramid (voxel centres: %.1f dB)\n",
+                  c.spec, L, p, p_centres);
+      if (L <= 2) {
+        EXPECT_EQ(0, std::memcmp(got.data.data(), store.data.data(), got.data.size())) << "level " << L;
+      } else {
+        EXPECT_GT(p, p_centres + 6) << "level " << L;
+        EXPECT_GT(p, c.peak == 1 ? 40 : 30) << "level " << L;
+      }
+    }
+  }
+}
+
 TEST(Procedural, RenderBricksAreClampedBoxes) {
   for (const char* spec : {"procedural:mandelbulb?size=80", "procedural:marschner-lobb?size=70"}) {
     auto src = open_source(spec);
     const SourceInfo& info = src->info();
     size_t vs = dtype_size(info.dtype);
-    Dims3 n = info.levels[0].dims;
+    for (int L = 0; L < 2; ++L) {
+    Dims3 n = info.levels[size_t(L)].dims;
     std::vector<uint8_t> all(size_t(n[0] * n[1] * n[2]) * vs);
-    src->read_box(0, {0, 0, 0}, n, all.data());
-    const int b = 32, g = 2, len = b + 2 * g;
+    src->read_box(L, {0, 0, 0}, n, all.data());
+    const int b = L == 0 ? 32 : 16, g = 2, len = b + 2 * g;
     std::vector<uint8_t> got(size_t(len * len * len) * vs);
     Dims3 grid = brick_grid(n, b);
     for (int64_t bz = 0; bz < grid[2]; ++bz)
       for (int64_t by = 0; by < grid[1]; ++by)
         for (int64_t bx = 0; bx < grid[0]; ++bx) {
-          src->read_brick(0, {bx, by, bz}, b, g, got.data());
+          src->read_brick(L, {bx, by, bz}, b, g, got.data());
           size_t o = 0;
           for (int64_t k = 0; k < len; ++k)
             for (int64_t j = 0; j < len; ++j)
@@ -113,9 +186,11 @@ TEST(Procedural, RenderBricksAreClampedBoxes) {
                 int64_t x = std::clamp(bx * b - g + i, int64_t(0), n[0] - 1);
                 int64_t y = std::clamp(by * b - g + j, int64_t(0), n[1] - 1);
                 int64_t z = std::clamp(bz * b - g + k, int64_t(0), n[2] - 1);
-                ASSERT_EQ(0, std::memcmp(&got[o * vs], &all[size_t((z * n[1] + y) * n[0] + x) * vs], vs));
+                ASSERT_EQ(0, std::memcmp(&got[o * vs], &all[size_t((z * n[1] + y) * n[0] + x) * vs], vs))
+                    << "level " << L;
               }
         }
+    }
   }
 }
 
