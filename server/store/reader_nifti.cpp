@@ -110,7 +110,9 @@ std::unique_ptr<VolumeReader> open_nifti(const std::string& path) {
                   ") is not supported (uint8, int16, uint16, float32; int32 and float64 "
                   "are read as float32)");
   }
-  if (!(h.vox_offset >= 352) || h.vox_offset != std::floor(h.vox_offset))
+  // Below 2^53 (exact in the header's float, and a byte offset the file could have): larger
+  // values would not convert to an offset at all (found by fuzzing).
+  if (!(h.vox_offset >= 352) || !(h.vox_offset < 0x1p53) || h.vox_offset != std::floor(h.vox_offset))
     throw Error(path + ": malformed NIfTI-1 header (vox_offset = " + std::to_string(h.vox_offset) +
                 ")");
   if (!nifti_hdr_looks_good(&h))  // host order; nifti_convert_nhdr2nim swaps for itself

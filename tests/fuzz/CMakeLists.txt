@@ -26,7 +26,8 @@ target_include_directories(gridleap_fuzz_job PRIVATE ${CMAKE_CURRENT_BINARY_DIR}
 target_link_libraries(gridleap_fuzz_job PUBLIC gridleap_core gridleap_image gridleap_store)
 
 function(gridleap_fuzzer name)
-  add_executable(fuzz_${name} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_${name}.cpp)
+  add_executable(fuzz_${name} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_${name}.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/lsan_suppressions.cpp)
   target_link_libraries(fuzz_${name} PRIVATE ${ARGN})
   target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
 endfunction()

@@ -44,7 +44,7 @@ def nrrd(dtype, sizes, encoding, payload, extra=""):
 
 def nrrd_seeds():
     put("nrrd", "u8_raw.nrrd", nrrd("uint8", [4, 3, 2], "raw", ramp(24)))
-    put("nrrd", "u16_gzip.nrrd", nrrd("uint16", [2, 2, 2], "gzip", gzip.compress(ramp(16))))
+    put("nrrd", "u16_gzip.nrrd", nrrd("uint16", [2, 2, 2], "gzip", gzip.compress(ramp(16), mtime=0)))
     put("nrrd", "f32_ascii.nrrd", nrrd("float", [2, 2, 1], "ascii", b"0.5 1.5 2.5 -1\n"))
     put("nrrd", "i16_spacing.nrrd",
         nrrd("short", [2, 2, 2], "raw", ramp(16), "space directions: (1,0,0) (0,2,0) (0,0,3)\nspace: RAS\n"))
@@ -67,7 +67,7 @@ def nifti_seeds():
     # first byte: 0 .nii, 1 .nii.gz (fuzz_nifti.cpp)
     u8 = nifti((3, 2, 2), 2, 8, ramp(12))
     put("nifti", "u8.nii", b"\0" + u8)
-    put("nifti", "u8.nii.gz", b"\1" + gzip.compress(u8))
+    put("nifti", "u8.nii.gz", b"\1" + gzip.compress(u8, mtime=0))
     put("nifti", "i16.nii", b"\0" + nifti((2, 2, 2), 4, 16, ramp(16)))
     put("nifti", "f32_scaled.nii", b"\0" + nifti((2, 1, 2), 16, 32, struct.pack("<4f", 0, 1, 2, 3), 2.0))
     put("nifti", "i32.nii", b"\0" + nifti((2, 2, 1), 8, 32, struct.pack("<4i", -5, 0, 5, 70000)))
@@ -115,7 +115,8 @@ def glstore_seeds(gridleap):
         for codec in ("lz4", "zstd", "none"):
             out = pathlib.Path(tmp) / f"{codec}.glstore"
             subprocess.run([gridleap, "import", str(src), "-o", str(out), "--dims", "20,18,17",
-                            "--dtype", "uint8", "--brick", "16", "--compress", codec, "-q"], check=True)
+                            "--dtype", "uint8", "--brick", "16", "--compress", codec, "-q"],
+                           check=True, stdout=subprocess.DEVNULL)
             data = out.read_bytes()
             # first byte: bit 0 recompute the checksums (fuzz_glstore.cpp)
             put("glstore", f"u8_{codec}", b"\1" + data)

@@ -30,7 +30,7 @@ for h in $harnesses; do
   rc=0
   nice -n 19 "build/fuzz/tests/fuzz/fuzz_$h" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
     -print_final_stats=1 -close_fd_mask=1 -artifact_prefix="$art" "$corpus" "tests/fuzz/$h" >"$log" 2>&1 || rc=$?
-  execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log")
+  execs=$(sed -n "s/^stat::number_of_executed_units: *//p" "$log" | head -n 1)
   last=$(grep -E '^#[0-9]+.*(cov|ft):' "$log" | tail -n 1 || true)
   cov=$(sed -n 's/.* cov: \([0-9]*\).*/\1/p' <<<"$last")
   ft=$(sed -n 's/.* ft: \([0-9]*\).*/\1/p' <<<"$last")
