@@ -64,11 +64,9 @@ inline float marschner_lobb(double x, double y, double z) {
 enum class Field { Mandelbulb, MarschnerLobb };
 
 // A coarse voxel is the mean of its children (rendering model section 2), recursively down to
-// level 0. Evaluating all of a level-L voxel's 8^L level-0 samples would make coarse bricks
-// cost as much as the whole finest level below them, so the section-2 cascade starts from the
-// field point-sampled this many levels finer: levels up to it are exact, coarser ones average
-// 8^2 = 64 samples per voxel (docs/rendering.md gives the PSNR against the exact pyramid).
-constexpr int kSupersampleLevels = 2;
+// level 0. All 8^L level-0 samples of a level-L voxel would make a coarse brick cost as much as
+// the finest level below it, so the cascade starts from the field point-sampled
+// kProceduralSupersampleLevels levels finer: a coarse brick costs 8^k level-0 bricks.
 
 int64_t parse_int(const std::string& spec, const std::string& key, const std::string& v) {
   int64_t out = 0;
@@ -202,7 +200,7 @@ class ProceduralSource : public BrickSource {
   // brought up to this one by the section-2 means (the importer's downsampling).
   template <class T>
   std::vector<T> box(int level, Dims3 lo, Dims3 hi) const {
-    const int base = std::max(0, level - kSupersampleLevels);
+    const int base = std::max(0, level - kProceduralSupersampleLevels);
     for (int L = level; L > base; --L)
       for (int a = 0; a < 3; ++a)
         if (info_.levels[L].halved[a]) {

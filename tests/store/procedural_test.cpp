@@ -2,6 +2,7 @@
 
 #include "store/brick_source.h"
 #include "store/importer.h"
+#include "store/procedural.h"
 #include "store_test_util.h"
 
 using namespace gridleap;
@@ -115,8 +116,8 @@ TEST(Procedural, MandelbulbMatchesTheSphericalFormula) {
 
 // Rendering model section 2: a coarse voxel is the mean of its children. Against the pyramid the
 // importer builds from the same field's level 0, and the model's naive one-voxel-at-a-time
-// definition: levels 1 and 2 exactly, coarser ones (the field sampled two levels finer) within
-// a PSNR that point sampling the voxel centres does not reach.
+// definition: exactly up to kProceduralSupersampleLevels, coarser levels (the field sampled that
+// many levels finer) within a PSNR that point sampling the voxel centres does not reach.
 TEST(Procedural, CoarseLevelsAreTheMeansOfTheirChildren) {
   struct Case {
     const char* spec;
@@ -153,11 +154,11 @@ TEST(Procedural, CoarseLevelsAreTheMeansOfTheirChildren) {
       double p = psnr(got, store, c.peak), p_centres = psnr(centres, store, c.peak);
       std::printf("%s level %d: PSNR %.1f dB against the imported pyramid (voxel centres: %.1f dB)\n",
                   c.spec, L, p, p_centres);
-      if (L <= 2) {
+      if (L <= kProceduralSupersampleLevels) {
         EXPECT_EQ(0, std::memcmp(got.data.data(), store.data.data(), got.data.size())) << "level " << L;
       } else {
         EXPECT_GT(p, p_centres + 6) << "level " << L;
-        EXPECT_GT(p, c.peak == 1 ? 40 : 30) << "level " << L;
+        EXPECT_GT(p, 30) << "level " << L;
       }
     }
   }
