@@ -348,7 +348,7 @@ Job load_job(const std::string& path) {
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range for 1e999
     throw UsageError(path + ": not valid JSON (" + std::string(e.what()) + ")");
   }
   std::string base = std::filesystem::path(path).parent_path().string();

@@ -1,7 +1,11 @@
 // Job parsing, schema errors and camera paths, checked against values computed here.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 
 #include "batch/job.h"
 #include "core/error.h"
@@ -160,4 +164,20 @@ TEST(BatchJob, RelativeStorePathsFollowTheJobFile) {
   j["dataset"] = "stores/head.glstore";
   EXPECT_EQ(parse_job(j, "job.json", "/data/jobs").dataset, "/data/jobs/stores/head.glstore");
   EXPECT_EQ(parse_job(base_job(), "job.json", "/data/jobs").dataset, "procedural:marschner-lobb?size=64");
+}
+
+TEST(BatchJob, NumbersBeyondDoubleAreAUsageErrorNamingTheFile) {
+  // nlohmann's parser reports 1e999 as out_of_range, not parse_error (found by fuzz_batch_job).
+  std::string path = (std::filesystem::temp_directory_path() / ("gridleap-job-" + std::to_string(getpid()) + ".json")).string();
+  {
+    std::ofstream f(path);
+    f << R"({"dataset": "procedural:marschner-lobb?size=8", "width": 1e999, "height": 8})";
+  }
+  try {
+    load_job(path);
+    ADD_FAILURE() << "no error";
+  } catch (const UsageError& e) {
+    EXPECT_NE(std::string(e.what()).find(path + ": not valid JSON"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove(path);
 }
