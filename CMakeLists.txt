@@ -45,6 +45,32 @@ find_package(CLI11 REQUIRED)
 set(GRIDLEAP_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
 set(GRIDLEAP_VERSION_STRING ${PROJECT_VERSION})
 
+# proto/ compiled in (the server and the fuzz harnesses validate against exactly the files the
+# clients are tested with): writes a C++ table of proto/'s schemas, OpenAPI document and frame
+# spec to OUT (server/net/embed.cmake).
+function(gridleap_embed_proto OUT)
+  file(GLOB files CONFIGURE_DEPENDS ${GRIDLEAP_ROOT}/proto/schemas/*.json ${GRIDLEAP_ROOT}/proto/openapi.json
+    ${GRIDLEAP_ROOT}/proto/frame.md)
+  string(REPLACE ";" "|" files_arg "${files}")
+  add_custom_command(
+    OUTPUT ${OUT}
+    COMMAND ${CMAKE_COMMAND} -DOUT=${OUT} -DROOT=${GRIDLEAP_ROOT}/proto
+            "-DFILES=${files_arg}" -P ${GRIDLEAP_ROOT}/server/net/embed.cmake
+    DEPENDS ${files} ${GRIDLEAP_ROOT}/server/net/embed.cmake
+    COMMENT "embedding proto/"
+    VERBATIM)
+endfunction()
+
+# DIR/batch_schema.h: proto/batch-job.schema.json as a string constant (server/batch/job.cpp).
+function(gridleap_batch_schema_header DIR)
+  set(schema ${GRIDLEAP_ROOT}/proto/batch-job.schema.json)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${schema})
+  file(READ ${schema} GRIDLEAP_BATCH_SCHEMA)
+  file(CONFIGURE OUTPUT ${DIR}/batch_schema.h
+    CONTENT "#pragma once\n// Generated from proto/batch-job.schema.json by CMake.\nnamespace gridleap::batch {\ninline constexpr const char* kJobSchema = R\"SCHEMA(@GRIDLEAP_BATCH_SCHEMA@)SCHEMA\";\n}\n"
+    @ONLY)
+endfunction()
+
 # Each library lives in its own folder; sources are globbed so adding a file needs no CMake edit.
 add_subdirectory(server/core)
 if(GRIDLEAP_FUZZ)

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One command: install what is missing, build with AddressSanitizer and UBSan (Debug), run every
-# test (C++ suites, the Python client against a live server, the web client in headless Chromium).
+# test (C++ suites, the Python client against a live server, the web client in headless Chromium),
+# then every fuzz harness briefly (tests/fuzz/run.sh, a clang build of its own).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"

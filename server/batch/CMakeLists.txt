@@ -8,12 +8,7 @@ foreach(dep gridleap_render gridleap_image gridleap_store)
   endif()
 endforeach()
 file(GLOB BATCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-set(SCHEMA_FILE ${GRIDLEAP_ROOT}/proto/batch-job.schema.json)
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${SCHEMA_FILE})
-file(READ ${SCHEMA_FILE} GRIDLEAP_BATCH_SCHEMA)
-file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/gen/batch_schema.h
-  CONTENT "#pragma once\n// Generated from proto/batch-job.schema.json by CMake.\nnamespace gridleap::batch {\ninline constexpr const char* kJobSchema = R\"SCHEMA(@GRIDLEAP_BATCH_SCHEMA@)SCHEMA\";\n}\n"
-  @ONLY)
+gridleap_batch_schema_header(${CMAKE_CURRENT_BINARY_DIR}/gen)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 add_library(gridleap_batch STATIC ${BATCH_SOURCES})
 target_include_directories(gridleap_batch PUBLIC ${GRIDLEAP_ROOT}/server

@@ -12,17 +12,8 @@ find_package(Boost 1.81 REQUIRED)
 
 # proto/ (schemas and the OpenAPI document) is compiled in, so the server validates against
 # exactly the files the clients are tested with, wherever the binary runs.
-file(GLOB PROTO_FILES CONFIGURE_DEPENDS ${GRIDLEAP_ROOT}/proto/schemas/*.json ${GRIDLEAP_ROOT}/proto/openapi.json
-  ${GRIDLEAP_ROOT}/proto/frame.md)
 set(PROTO_EMBED ${CMAKE_CURRENT_BINARY_DIR}/proto_embed.cpp)
-string(REPLACE ";" "|" PROTO_FILES_ARG "${PROTO_FILES}")
-add_custom_command(
-  OUTPUT ${PROTO_EMBED}
-  COMMAND ${CMAKE_COMMAND} -DOUT=${PROTO_EMBED} -DROOT=${GRIDLEAP_ROOT}/proto
-          "-DFILES=${PROTO_FILES_ARG}" -P ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
-  DEPENDS ${PROTO_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
-  COMMENT "embedding proto/"
-  VERBATIM)
+gridleap_embed_proto(${PROTO_EMBED})
 
 add_library(gridleap_net STATIC ${NET_SOURCES} ${PROTO_EMBED})
 target_include_directories(gridleap_net PUBLIC ${GRIDLEAP_ROOT}/server)

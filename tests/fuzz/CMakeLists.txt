@@ -1,26 +1,12 @@
 # libFuzzer harnesses (GRIDLEAP_FUZZ, preset `fuzz`; tests/fuzz/run.sh runs them). The stream
 # protocol and the batch job parser are compiled here from their sources, without the server
 # and the renderer they live beside (Vulkan, Beast): only the parsers the harnesses drive.
-set(NET ${GRIDLEAP_ROOT}/server/net)
-file(GLOB PROTO_FILES CONFIGURE_DEPENDS ${GRIDLEAP_ROOT}/proto/schemas/*.json ${GRIDLEAP_ROOT}/proto/openapi.json
-  ${GRIDLEAP_ROOT}/proto/frame.md)
 set(PROTO_EMBED ${CMAKE_CURRENT_BINARY_DIR}/proto_embed.cpp)
-string(REPLACE ";" "|" PROTO_FILES_ARG "${PROTO_FILES}")
-add_custom_command(
-  OUTPUT ${PROTO_EMBED}
-  COMMAND ${CMAKE_COMMAND} -DOUT=${PROTO_EMBED} -DROOT=${GRIDLEAP_ROOT}/proto
-          "-DFILES=${PROTO_FILES_ARG}" -P ${NET}/embed.cmake
-  DEPENDS ${PROTO_FILES} ${NET}/embed.cmake
-  VERBATIM)
-add_library(gridleap_fuzz_protocol STATIC ${NET}/protocol.cpp ${PROTO_EMBED})
+gridleap_embed_proto(${PROTO_EMBED})
+add_library(gridleap_fuzz_protocol STATIC ${GRIDLEAP_ROOT}/server/net/protocol.cpp ${PROTO_EMBED})
 target_link_libraries(gridleap_fuzz_protocol PUBLIC gridleap_core)
 
-set(SCHEMA_FILE ${GRIDLEAP_ROOT}/proto/batch-job.schema.json)
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${SCHEMA_FILE})
-file(READ ${SCHEMA_FILE} GRIDLEAP_BATCH_SCHEMA)
-file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/gen/batch_schema.h
-  CONTENT "#pragma once\nnamespace gridleap::batch {\ninline constexpr const char* kJobSchema = R\"SCHEMA(@GRIDLEAP_BATCH_SCHEMA@)SCHEMA\";\n}\n"
-  @ONLY)
+gridleap_batch_schema_header(${CMAKE_CURRENT_BINARY_DIR}/gen)
 add_library(gridleap_fuzz_job STATIC ${GRIDLEAP_ROOT}/server/batch/job.cpp)
 target_include_directories(gridleap_fuzz_job PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/gen)
 target_link_libraries(gridleap_fuzz_job PUBLIC gridleap_core gridleap_image gridleap_store)
