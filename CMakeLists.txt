@@ -8,12 +8,23 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(GRIDLEAP_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(GRIDLEAP_TESTS "Build the tests" ON)
+# libFuzzer harnesses (tests/fuzz): needs clang; builds only the parsing libraries they drive.
+option(GRIDLEAP_FUZZ "Build the libFuzzer harnesses of tests/fuzz (clang) and nothing else" OFF)
 
 if(GRIDLEAP_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(GRIDLEAP_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "GRIDLEAP_FUZZ needs clang (cmake --preset fuzz)")
+  endif()
+  # Libraries get the coverage instrumentation; only the harnesses link libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Under the sanitizers (deploy/test.sh, CI), targets whose code is templates and I/O (Beast,
 # CLI11, JSON, valijson: the net and batch libraries, the CLI, their tests) compile at -O0: their
@@ -34,8 +45,41 @@ find_package(CLI11 REQUIRED)
 set(GRIDLEAP_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
 set(GRIDLEAP_VERSION_STRING ${PROJECT_VERSION})
 
+# proto/ compiled in (the server and the fuzz harnesses validate against exactly the files the
+# clients are tested with): writes a C++ table of proto/'s schemas, OpenAPI document and frame
+# spec to OUT (server/net/embed.cmake).
+function(gridleap_embed_proto OUT)
+  file(GLOB files CONFIGURE_DEPENDS ${GRIDLEAP_ROOT}/proto/schemas/*.json ${GRIDLEAP_ROOT}/proto/openapi.json
+    ${GRIDLEAP_ROOT}/proto/frame.md)
+  string(REPLACE ";" "|" files_arg "${files}")
+  add_custom_command(
+    OUTPUT ${OUT}
+    COMMAND ${CMAKE_COMMAND} -DOUT=${OUT} -DROOT=${GRIDLEAP_ROOT}/proto
+            "-DFILES=${files_arg}" -P ${GRIDLEAP_ROOT}/server/net/embed.cmake
+    DEPENDS ${files} ${GRIDLEAP_ROOT}/server/net/embed.cmake
+    COMMENT "embedding proto/"
+    VERBATIM)
+endfunction()
+
+# DIR/batch_schema.h: proto/batch-job.schema.json as a string constant (server/batch/job.cpp).
+function(gridleap_batch_schema_header DIR)
+  set(schema ${GRIDLEAP_ROOT}/proto/batch-job.schema.json)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${schema})
+  file(READ ${schema} GRIDLEAP_BATCH_SCHEMA)
+  file(CONFIGURE OUTPUT ${DIR}/batch_schema.h
+    CONTENT "#pragma once\n// Generated from proto/batch-job.schema.json by CMake.\nnamespace gridleap::batch {\ninline constexpr const char* kJobSchema = R\"SCHEMA(@GRIDLEAP_BATCH_SCHEMA@)SCHEMA\";\n}\n"
+    @ONLY)
+endfunction()
+
 # Each library lives in its own folder; sources are globbed so adding a file needs no CMake edit.
 add_subdirectory(server/core)
+if(GRIDLEAP_FUZZ)
+  foreach(lib store image)
+    add_subdirectory(server/${lib})
+  endforeach()
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
 # A library folder joins the build once it has sources (folders fill in as work lands).
 foreach(lib store image render batch net)
   file(GLOB _srcs ${CMAKE_CURRENT_SOURCE_DIR}/server/${lib}/*.cpp)
