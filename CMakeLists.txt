@@ -35,15 +35,10 @@ set(GRIDLEAP_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
 set(GRIDLEAP_VERSION_STRING ${PROJECT_VERSION})
 
 # Each library lives in its own folder; sources are globbed so adding a file needs no CMake edit.
-add_subdirectory(server/core)
-# A library folder joins the build once it has sources (folders fill in as work lands).
-foreach(lib store image render batch net)
-  file(GLOB _srcs ${CMAKE_CURRENT_SOURCE_DIR}/server/${lib}/*.cpp)
-  if(_srcs AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/${lib}/CMakeLists.txt)
-    add_subdirectory(server/${lib})
-  endif()
+# Every library is part of every build: a missing dependency fails configure.
+foreach(lib core store image render batch net cli)
+  add_subdirectory(server/${lib})
 endforeach()
-add_subdirectory(server/cli)
 
 if(GRIDLEAP_TESTS)
   enable_testing()

@@ -1,9 +1,6 @@
 # One GoogleTest executable per library, mirroring server/.
 function(gridleap_test_dir dir)
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
-  if(NOT srcs)
-    return()
-  endif()
   add_executable(test_${dir} ${srcs} ${GRIDLEAP_ROOT}/server/cli/lsan_suppressions.cpp)
   target_include_directories(test_${dir} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(test_${dir} PRIVATE GTest::gtest GTest::gtest_main ${ARGN})
@@ -17,22 +14,13 @@ function(gridleap_test_dir dir)
   endif()
 endfunction()
 
-gridleap_test_dir(core gridleap_core)
-foreach(lib store image render batch net)
-  if(TARGET gridleap_${lib})
-    gridleap_test_dir(${lib} gridleap_${lib})
-  endif()
+foreach(lib core store image render batch net)
+  gridleap_test_dir(${lib} gridleap_${lib})
 endforeach()
 # The renderer's tests build page-table words from the header the shaders share.
-if(TARGET test_render)
-  target_include_directories(test_render PRIVATE ${GRIDLEAP_ROOT}/shaders)
-endif()
+target_include_directories(test_render PRIVATE ${GRIDLEAP_ROOT}/shaders)
 # The CLI tests write their bad inputs with the store's format libraries (libtiff, zlib).
-if(TARGET gridleap_store)
-  gridleap_test_dir(cli gridleap_core gridleap_store)
-else()
-  gridleap_test_dir(cli gridleap_core)
-endif()
+gridleap_test_dir(cli gridleap_core gridleap_store)
 
 # The clients' suites run against the built binary: node's test runner (frame vectors and the
 # headless Chromium test) and pytest (Python client against a live server). deploy/test.sh

@@ -1,12 +1,5 @@
 # Batch jobs: camera paths, job parsing (validated against proto/batch-job.schema.json, which is
 # embedded at configure time), the manifest and the frame loop that writes sequences to disk.
-# Joins the build once the libraries it drives exist (they land from other branches).
-foreach(dep gridleap_render gridleap_image gridleap_store)
-  if(NOT TARGET ${dep})
-    message(STATUS "gridleap_batch: skipped until ${dep} exists")
-    return()
-  endif()
-endforeach()
 file(GLOB BATCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 set(SCHEMA_FILE ${GRIDLEAP_ROOT}/proto/batch-job.schema.json)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${SCHEMA_FILE})

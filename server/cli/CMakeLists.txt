@@ -1,12 +1,6 @@
 # One thin file per subcommand, compiled straight into the executable so each registers itself.
 file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(gridleap ${CLI_SOURCES})
-target_link_libraries(gridleap PRIVATE gridleap_core CLI11::CLI11)
-foreach(lib gridleap_store gridleap_image gridleap_render gridleap_batch gridleap_net)
-  if(TARGET ${lib})
-    target_link_libraries(gridleap PRIVATE ${lib})
-    string(TOUPPER ${lib} up)
-    target_compile_definitions(gridleap PRIVATE HAVE_${up}=1)
-  endif()
-endforeach()
+target_link_libraries(gridleap PRIVATE gridleap_core gridleap_store gridleap_image gridleap_render
+  gridleap_batch gridleap_net CLI11::CLI11)
 gridleap_light_optimise(gridleap)

@@ -1,5 +1,4 @@
 // gridleap batch JOB.json -o OUTDIR [--resume] [--shard K/N]
-#ifdef HAVE_GRIDLEAP_BATCH
 #include <cstdio>
 #include <memory>
 
@@ -50,5 +49,3 @@ gridleap::cli::Register reg("batch", 40, [](CLI::App& app, gridleap::cli::Runner
 });
 
 }  // namespace
-
-#endif  // HAVE_GRIDLEAP_BATCH

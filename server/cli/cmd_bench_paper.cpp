@@ -1,6 +1,5 @@
 // gridleap bench paper --out DIR: the design reference's studies (Table 1, Figures 4-9, a TF
 // change, the hash table size) on what exists here, one JSON file per study.
-#ifdef HAVE_GRIDLEAP_BATCH
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -402,4 +401,3 @@ gridleap::cli::Register reg("bench-paper", 81, [](CLI::App& app, gridleap::cli::
 });
 
 }  // namespace
-#endif  // HAVE_GRIDLEAP_BATCH

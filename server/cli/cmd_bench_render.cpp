@@ -1,6 +1,5 @@
 // gridleap bench render: the paper's rotation and zoom-in scenarios, JSON with per-stage times,
 // the working set and the peak RSS of the process.
-#ifdef HAVE_GRIDLEAP_BATCH
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -140,4 +139,3 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
 });
 
 }  // namespace
-#endif  // HAVE_GRIDLEAP_BATCH

@@ -1,7 +1,6 @@
 // gridleap bench serve: stream sessions against an in-process server, JSON on stdout.
 #include "cli/command.h"
 
-#if HAVE_GRIDLEAP_NET
 #include <cstdio>
 #include <memory>
 #include <sstream>
@@ -53,4 +52,3 @@ gridleap::cli::Register reg("bench-serve", 210, [](CLI::App& app, gridleap::cli:
 });
 
 }  // namespace
-#endif

@@ -1,5 +1,4 @@
 // gridleap render SOURCE -o OUT.png|.exr|.jpg [options]: one converged frame to a file.
-#if defined(HAVE_GRIDLEAP_RENDER) && defined(HAVE_GRIDLEAP_IMAGE) && defined(HAVE_GRIDLEAP_STORE)
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -193,5 +192,3 @@ gridleap::cli::Register reg("render", 30, [](CLI::App& app, gridleap::cli::Runne
 });
 
 }  // namespace
-
-#endif

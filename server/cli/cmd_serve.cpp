@@ -1,7 +1,6 @@
 // gridleap serve: the render server (HTTP + WebSocket on one port).
 #include "cli/command.h"
 
-#if HAVE_GRIDLEAP_NET
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -42,7 +41,8 @@ gridleap::cli::Register reg("serve", 60, [](CLI::App& app, gridleap::cli::Runner
   sub->add_option("--procedural", a->procedural,
                   "procedural datasets (default mandelbulb?size=512 and marschner-lobb?size=64); "
                   "'none' for none");
-  sub->add_option("--web-root", a->web_root, "folder of the web client (default: the source tree's client/web)");
+  sub->add_option("--web-root", a->web_root,
+                  "folder of the web client (default: GRIDLEAP_WEB_ROOT, else the source tree's client/web)");
   sub->add_option("--max-msg-rate", a->max_rate, "client messages per second per session")->capture_default_str();
   run = [a] {
     using namespace gridleap;
@@ -64,6 +64,9 @@ gridleap::cli::Register reg("serve", 60, [](CLI::App& app, gridleap::cli::Runner
     else if (!a->procedural.empty())
       cfg.procedural = a->procedural;
     cfg.web_root = a->web_root;
+    // A deploy/bundle.sh launcher sets it: the binary has moved away from its source tree.
+    if (cfg.web_root.empty())
+      if (const char* w = std::getenv("GRIDLEAP_WEB_ROOT")) cfg.web_root = w;
     if (!(a->max_rate > 0)) throw UsageError("--max-msg-rate: must be positive");
     cfg.max_messages_per_second = a->max_rate;
     net::Server server(cfg);
@@ -77,4 +80,3 @@ gridleap::cli::Register reg("serve", 60, [](CLI::App& app, gridleap::cli::Runner
 });
 
 }  // namespace
-#endif

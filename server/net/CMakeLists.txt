@@ -1,12 +1,5 @@
 # The render server: Beast listener, HTTP and WebSocket sessions, the stream scheduler and the
 # protocol. Boost.Beast stays inside this library; nothing below it includes a network header.
-# It joins the build once the libraries it drives are there (they land in parallel).
-foreach(dep gridleap_render gridleap_image gridleap_store)
-  if(NOT TARGET ${dep})
-    message(STATUS "gridleap_net: waiting for ${dep}")
-    return()
-  endif()
-endforeach()
 file(GLOB NET_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 find_package(Boost 1.81 REQUIRED)
 

@@ -20,53 +20,23 @@ uint64_t unix_us() {
 constexpr size_t kMaxIdleHttpRenderers = 4;
 }  // namespace
 
-// --- StreamJob (network side) ---
-
-void StreamJob::update(uint32_t input, bool moving, const std::function<void(Scene&)>& f) {
-  {
-    std::lock_guard lk(mu_);
-    f(want_);
-    want_.gen++;
-    if (input) want_.input = input;
-    want_.moving = moving;
-    want_.change_time = Clock::now();
-  }
-  wake_->notify();
-}
-
-void StreamJob::set_dataset(const std::string& id, uint32_t input) {
-  update(input, false, [&](Scene& s) { s.dataset = id; });
-}
-void StreamJob::set_camera(const Camera& c, uint32_t input, bool moving) {
-  update(input, moving, [&](Scene& s) { s.camera = c; });
-}
-void StreamJob::set_tf(const TransferFunction& tf, uint32_t input, bool moving) {
-  update(input, moving, [&](Scene& s) { s.tf = tf; });
-}
-void StreamJob::set_viewport(int w, int h, uint32_t input) {
-  update(input, true, [&](Scene& s) {
-    s.width = w;
-    s.height = h;
-  });
-}
-void StreamJob::set_options(const StreamOptions& o, uint32_t input) {
-  update(input, false, [&](Scene& s) { s.options = o; });
-}
-StreamOptions StreamJob::options() const {
-  std::lock_guard lk(mu_);
-  return want_.options;
-}
-bool StreamJob::has_dataset() const {
-  std::lock_guard lk(mu_);
-  return !want_.dataset.empty();
-}
-void StreamJob::close() {
-  {
-    std::lock_guard lk(mu_);
-    closed_ = true;
-  }
-  wake_->notify();
-}
+// A stream session's render state: its slot, its renderer, the scene of the frame under way.
+struct RenderService::Stream {
+  explicit Stream(std::shared_ptr<SceneSlot> s) : slot(std::move(s)) {}
+  enum class Mode { Idle, Moving, Still };
+  std::shared_ptr<SceneSlot> slot;
+  std::unique_ptr<FrameRenderer> renderer;
+  std::string renderer_dataset;
+  StreamScene cur;
+  Mode mode = Mode::Idle;
+  bool cold = false;  // the renderer has begun no frame yet
+  int passes = 0;
+  int limit = 1;  // passes of the frame under way
+  bool frame_done = true;
+  bool closed = false;
+  uint64_t skipped = 0;
+  uint64_t working_set_bytes = 0;
+};
 
 // --- RenderService ---
 
@@ -101,11 +71,11 @@ void RenderService::stop() {
   running_ = false;
 }
 
-std::shared_ptr<StreamJob> RenderService::open_stream(std::weak_ptr<StreamSink> sink) {
+std::shared_ptr<SceneSlot> RenderService::open_stream(std::weak_ptr<StreamSink> sink) {
   std::lock_guard lk(mu_);
-  auto j = std::make_shared<StreamJob>(std::move(sink), wake_, next_id_++);
-  jobs_.push_back(j);
-  return j;
+  auto slot = std::make_shared<SceneSlot>(std::move(sink), wake_, next_id_++);
+  opened_.push_back(slot);
+  return slot;
 }
 
 bool RenderService::submit(RenderRequest req, std::function<void(RenderResult)> done) {
@@ -128,53 +98,53 @@ void RenderService::account(const PassStats& s, double ms) {
   metrics_.pass_seconds.observe(ms / 1000.0);
 }
 
-bool RenderService::ready(StreamJob& j, Clock::time_point now, Clock::time_point* deadline) {
-  std::lock_guard lk(j.mu_);
-  if (j.closed_) return true;
-  if (j.want_.dataset.empty()) return false;
-  if (j.want_.gen != j.cur_.gen) return true;
-  if (j.mode_ == StreamJob::Mode::Moving && j.frame_done_) {
-    auto t = j.cur_.change_time + std::chrono::milliseconds(j.cur_.options.settle_ms);
+bool RenderService::ready(Stream& j, const SceneSlot::State& st, Clock::time_point now,
+                          Clock::time_point* deadline) {
+  if (st.closed) return true;
+  if (!st.has_dataset) return false;
+  if (st.gen != j.cur.gen) return true;
+  if (j.mode == Stream::Mode::Moving && j.frame_done) {
+    auto t = j.cur.change_time + std::chrono::milliseconds(j.cur.options.settle_ms);
     if (now >= t) return true;
     *deadline = std::min(*deadline, t);
     return false;
   }
-  return j.mode_ == StreamJob::Mode::Still && !j.frame_done_;
+  return j.mode == Stream::Mode::Still && !j.frame_done;
 }
 
-void RenderService::begin(StreamJob& j, bool moving) {
-  const auto& s = j.cur_;
+void RenderService::begin(Stream& j, bool moving) {
+  const auto& s = j.cur;
   FrameParams p;
   double scale = moving ? s.options.moving_scale : 1.0;
   p.width = std::max(1, int(std::lround(s.width * scale)));
   p.height = std::max(1, int(std::lround(s.height * scale)));
   p.shading = s.options.shading;
   p.max_passes = moving ? s.options.moving_passes : s.options.max_passes;
-  if (j.cold_ && s.options.preview > 1) {
+  if (j.cold && s.options.preview > 1) {
     // The preview comes on top of the frame's passes: a moving frame still gets its own.
     p.preview = s.options.preview;
     p.max_passes += 1;
   }
-  j.cold_ = false;
-  j.limit_ = p.max_passes;
-  j.mode_ = moving ? StreamJob::Mode::Moving : StreamJob::Mode::Still;
-  j.passes_ = 0;
-  j.frame_done_ = false;
-  j.renderer_->begin_frame(s.camera, s.tf, p);
+  j.cold = false;
+  j.limit = p.max_passes;
+  j.mode = moving ? Stream::Mode::Moving : Stream::Mode::Still;
+  j.passes = 0;
+  j.frame_done = false;
+  j.renderer->begin_frame(s.camera, s.tf, p);
 }
 
-void RenderService::send(StreamJob& j, bool converged, const PassStats& ps, double pass_ms) {
-  auto sink = j.sink_.lock();
+void RenderService::send(Stream& j, bool converged, const PassStats& ps, double pass_ms) {
+  auto sink = j.slot->sink();
   if (!sink) return;
-  const ImageRGBA& img = j.renderer_->image();
+  const ImageRGBA& img = j.renderer->image();
   const float bg[3] = {0, 0, 0};
-  bool moving = j.mode_ == StreamJob::Mode::Moving;
-  bool png = converged && !moving && j.cur_.options.still_png;
-  int q = moving ? j.cur_.options.quality_moving : j.cur_.options.quality_still;
+  bool moving = j.mode == Stream::Mode::Moving;
+  bool png = converged && !moving && j.cur.options.still_png;
+  int q = moving ? j.cur.options.quality_moving : j.cur.options.quality_still;
   std::vector<uint8_t> payload = png ? encode_png(img, bg) : encode_jpeg(img, bg, q);
   FrameHeader h;
-  h.input = j.cur_.input;
-  h.pass = uint16_t(std::min(j.passes_, 65535));
+  h.input = j.cur.input;
+  h.pass = uint16_t(std::min(j.passes, 65535));
   h.flags = uint16_t((converged && !moving ? kFlagConverged : 0) | (moving ? kFlagMoving : 0));
   h.width = uint32_t(img.width);
   h.height = uint32_t(img.height);
@@ -184,102 +154,95 @@ void RenderService::send(StreamJob& j, bool converged, const PassStats& ps, doub
   h.render_us = uint32_t(std::min(pass_ms * 1000.0, 4.0e9));
   auto f = std::make_shared<OutFrame>();
   f->bytes = encode_frame(h, payload.data(), payload.size());
-  f->gen = j.cur_.gen;
-  f->input = j.cur_.input;
+  f->gen = j.cur.gen;
+  f->input = j.cur.input;
   f->converged = converged && !moving;
-  f->change_time = j.cur_.change_time;
+  f->change_time = j.cur.change_time;
   f->stats = {{"type", "stats"},
-              {"input", j.cur_.input},
-              {"pass", j.passes_},
+              {"input", j.cur.input},
+              {"pass", j.passes},
               {"converged", f->converged},
               {"moving", moving},
               {"width", img.width},
               {"height", img.height},
               {"pass_ms", pass_ms},
-              {"frame_ms", ms_since(j.cur_.change_time)},
+              {"frame_ms", ms_since(j.cur.change_time)},
               {"working_set_bricks", ps.working_set_bricks},
               {"working_set_bytes", ps.working_set_bytes},
               {"bricks_loaded", ps.bricks_loaded},
-              {"skipped", j.skipped_}};
-  CacheStats c = j.renderer_->source().cache_stats();
-  f->stats["cache"] = {{"hits", c.hits}, {"misses", c.misses}, {"bytes", c.bytes},
-                       {"capacity", c.capacity}};
-  j.skipped_ = 0;
+              {"skipped", j.skipped}};
+  CacheStats c = j.renderer->source().cache_stats();
+  f->stats["cache"] = {{"hits", c.hits}, {"misses", c.misses}, {"bytes", c.bytes}, {"capacity", c.capacity}};
+  j.skipped = 0;
   sink->deliver_frame(std::move(f));
 }
 
-void RenderService::step(StreamJob& j) {
-  bool fresh = false;
-  {
-    std::lock_guard lk(j.mu_);
-    if (j.want_.gen != j.cur_.gen) {
-      j.cur_ = j.want_;
-      fresh = true;
-    }
-  }
-  auto sink = j.sink_.lock();
-  auto fail = [&](const char* code, const std::string& msg) {
-    j.mode_ = StreamJob::Mode::Idle;
-    j.frame_done_ = true;
-    metrics_.render_errors++;
-    if (sink) sink->deliver_error(code, msg);
-  };
+void RenderService::fail(Stream& j, const char* code, const std::string& msg) {
+  j.mode = Stream::Mode::Idle;
+  j.frame_done = true;
+  metrics_.render_errors++;
+  if (auto sink = j.slot->sink()) sink->deliver_error(code, msg);
+}
+
+bool RenderService::start_frame(Stream& j, bool fresh) {
   try {
     if (fresh) {
-      if (!j.renderer_ || j.renderer_dataset_ != j.cur_.dataset) {
-        j.renderer_.reset();
-        j.renderer_dataset_.clear();
-        j.renderer_ = make_renderer(catalog_.source(j.cur_.dataset), cfg_);
-        j.renderer_dataset_ = j.cur_.dataset;
-        j.cold_ = true;
+      if (!j.renderer || j.renderer_dataset != j.cur.dataset) {
+        j.renderer.reset();
+        j.renderer_dataset.clear();
+        j.renderer = make_renderer(catalog_.source(j.cur.dataset), cfg_);
+        j.renderer_dataset = j.cur.dataset;
+        j.cold = true;
       }
-      begin(j, j.cur_.moving);
-    } else if (j.mode_ == StreamJob::Mode::Moving && j.frame_done_) {
+      begin(j, j.cur.moving);
+    } else if (j.mode == Stream::Mode::Moving && j.frame_done) {
       begin(j, false);  // the view has settled: sharpen
     }
   } catch (const UsageError& e) {
-    fail("bad_message", e.what());
-    return;
+    fail(j, "bad_message", e.what());
+    return false;
   } catch (const std::exception& e) {
-    fail("render_failed", e.what());
-    return;
+    fail(j, "render_failed", e.what());
+    return false;
   }
+  return true;
+}
+
+void RenderService::step(Stream& j) {
+  bool fresh = false;
+  if (auto s = j.slot->newer_than(j.cur.gen)) {
+    j.cur = std::move(*s);
+    fresh = true;
+  }
+  if (!start_frame(j, fresh)) return;
   PassStats ps;
   bool converged = false;
   auto t0 = Clock::now();
   try {
-    converged = j.renderer_->pass(&ps);
+    converged = j.renderer->pass(&ps);
   } catch (const std::exception& e) {
     // A corrupt brick or a device failure fails this frame; the session waits for the next update.
-    fail("render_failed", std::string("frame failed: ") + e.what());
+    fail(j, "render_failed", std::string("frame failed: ") + e.what());
     return;
   }
   double ms = ms_since(t0);
   account(ps, ms);
-  j.working_set_bytes_ = ps.working_set_bytes;
-  j.passes_++;
-  bool done = converged || j.passes_ >= j.limit_;
-  j.frame_done_ = done;
-  bool stale;
-  {
-    std::lock_guard lk(j.mu_);
-    stale = j.want_.gen != j.cur_.gen;
-  }
+  j.working_set_bytes = ps.working_set_bytes;
+  j.passes++;
+  bool done = converged || j.passes >= j.limit;
+  j.frame_done = done;
+  bool stale = j.slot->state().gen != j.cur.gen;
+  auto sink = j.slot->sink();
   // Skip a pass nobody will see: the client is behind, or a newer update already cancelled it.
-  if (!done && (stale || (sink && sink->congested()))) {
-    j.skipped_++;
-    metrics_.frames_skipped++;
-    return;
-  }
-  if (done && stale && j.mode_ == StreamJob::Mode::Moving) {
-    j.skipped_++;
+  if ((!done && (stale || (sink && sink->congested()))) || (done && stale && j.mode == Stream::Mode::Moving)) {
+    j.skipped++;
     metrics_.frames_skipped++;
     return;
   }
   try {
-    send(j, converged || (done && j.mode_ == StreamJob::Mode::Still), ps, ms);
+    send(j, converged || (done && j.mode == Stream::Mode::Still), ps, ms);
   } catch (const std::exception& e) {
-    fail("render_failed", std::string("encoding failed: ") + e.what());
+    fail(j, "render_failed", std::string("encoding failed: ") + e.what());
   }
 }
 
@@ -351,7 +314,6 @@ void RenderService::loop() {
       std::lock_guard wl(wake_->mu);
       seen = wake_->events;
     }
-    std::vector<std::shared_ptr<StreamJob>> jobs;
     {
       std::lock_guard lk(mu_);
       if (stop_) break;
@@ -359,30 +321,24 @@ void RenderService::loop() {
         http_active_.push_back(std::move(http_queue_.front()));
         http_queue_.pop_front();
       }
-      jobs = jobs_;
+      for (auto& s : opened_) streams_.push_back(std::make_unique<Stream>(std::move(s)));
+      opened_.clear();
     }
     auto now = Clock::now();
     auto deadline = now + std::chrono::hours(1);
-    std::vector<std::shared_ptr<StreamJob>> fresh, rest, closed;
-    for (auto& j : jobs) {
-      if (!ready(*j, now, &deadline)) continue;
-      bool is_closed, is_fresh;
-      {
-        std::lock_guard lk(j->mu_);
-        is_closed = j->closed_;
-        is_fresh = j->want_.gen != j->cur_.gen;
+    std::vector<Stream*> fresh, rest;
+    for (auto& j : streams_) {
+      SceneSlot::State st = j->slot->state();
+      if (!ready(*j, st, now, &deadline)) continue;
+      if (st.closed) {
+        j->closed = true;
+        j->renderer.reset();  // renderers die on the thread that owns them
+      } else {
+        (st.gen != j->cur.gen ? fresh : rest).push_back(j.get());
       }
-      (is_closed ? closed : is_fresh ? fresh : rest).push_back(j);
     }
-    if (!closed.empty()) {
-      for (auto& j : closed) j->renderer_.reset();  // renderers die on the thread that owns them
-      std::lock_guard lk(mu_);
-      jobs_.erase(std::remove_if(jobs_.begin(), jobs_.end(),
-                                 [&](auto& j) {
-                                   return std::find(closed.begin(), closed.end(), j) != closed.end();
-                                 }),
-                  jobs_.end());
-    }
+    streams_.erase(std::remove_if(streams_.begin(), streams_.end(), [](auto& j) { return j->closed; }),
+                   streams_.end());
     if (fresh.empty() && rest.empty() && http_active_.empty()) {
       bool pending = false;
       {
@@ -393,32 +349,42 @@ void RenderService::loop() {
       if (!pending) wake_->cv.wait_until(lk, deadline, [&] { return wake_->events != seen; });
       continue;
     }
-    // Interaction first, then one refinement pass each, rotating the order.
-    if (!rest.empty()) std::rotate(rest.begin(), rest.begin() + (rr++ % rest.size()), rest.end());
-    for (auto& j : fresh) step(*j);
-    for (auto& j : rest) step(*j);
-    for (size_t i = 0; i < http_active_.size();) {
-      if (step_http(*http_active_[i]))
-        http_active_.erase(http_active_.begin() + i);
-      else
-        ++i;
-    }
-    uint64_t ws = 0, n = 0;
-    for (auto& j : jobs)
-      if (j->renderer_) {
-        ws += j->working_set_bytes_;
-        n++;
-      }
-    n += http_idle_.size() + http_active_.size();
-    metrics_.working_set_bytes = ws;
-    metrics_.renderers = n;
-    metrics_.pool_bytes = n * cfg_.pool_mb * (1ull << 20);
+    run_round(fresh, rest, &rr);
   }
-  // Draining: answer waiting renders, drop renderers on this thread.
+  drain();
+}
+
+// Interaction first, then one refinement pass each, rotating the order; then a pass of each
+// HTTP render.
+void RenderService::run_round(std::vector<Stream*>& fresh, std::vector<Stream*>& rest, size_t* rr) {
+  if (!rest.empty()) std::rotate(rest.begin(), rest.begin() + ((*rr)++ % rest.size()), rest.end());
+  for (auto* j : fresh) step(*j);
+  for (auto* j : rest) step(*j);
+  for (size_t i = 0; i < http_active_.size();) {
+    if (step_http(*http_active_[i]))
+      http_active_.erase(http_active_.begin() + i);
+    else
+      ++i;
+  }
+  uint64_t ws = 0, n = 0;
+  for (auto& j : streams_)
+    if (j->renderer) {
+      ws += j->working_set_bytes;
+      n++;
+    }
+  n += http_idle_.size() + http_active_.size();
+  metrics_.working_set_bytes = ws;
+  metrics_.renderers = n;
+  metrics_.pool_bytes = n * cfg_.pool_mb * (1ull << 20);
+}
+
+// Draining: answer waiting renders, drop renderers on this thread.
+void RenderService::drain() {
   std::deque<std::unique_ptr<HttpJob>> queued;
   {
     std::lock_guard lk(mu_);
     queued.swap(http_queue_);
+    opened_.clear();
   }
   for (auto& h : http_active_) queued.push_back(std::move(h));
   http_active_.clear();
@@ -428,12 +394,7 @@ void RenderService::loop() {
     r.error = "server shutting down";
     h->done(std::move(r));
   }
-  std::vector<std::shared_ptr<StreamJob>> jobs;
-  {
-    std::lock_guard lk(mu_);
-    jobs.swap(jobs_);
-  }
-  for (auto& j : jobs) j->renderer_.reset();
+  streams_.clear();
   http_idle_.clear();
 }
 

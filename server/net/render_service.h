@@ -2,10 +2,9 @@
 // The render thread: it owns every renderer (one per stream session, a few for HTTP renders)
 // and runs passes for all of them in turns, one pass per session per round, sessions with a
 // fresh update first, so one session's refinement never stalls another's interaction. The
-// network side only hands over the newest scene of each session (a single slot, latest wins)
+// network side only hands over the newest scene of each session (a SceneSlot, latest wins)
 // and receives encoded frames; it never waits on a pass.
 #include <chrono>
-#include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <functional>
@@ -21,25 +20,10 @@
 #include "image/encode.h"
 #include "net/catalog.h"
 #include "net/metrics.h"
+#include "net/scene_slot.h"
 #include "render/frame_renderer.h"
 
 namespace gridleap::net {
-
-using Clock = std::chrono::steady_clock;
-
-struct StreamOptions {
-  bool shading = false;
-  int quality_moving = 60, quality_still = 90;
-  bool still_png = true;      // converged stills as PNG (else JPEG at quality_still)
-  double moving_scale = 0.5;  // resolution factor while moving
-  int moving_passes = 1;      // passes of a moving frame
-  int settle_ms = 120;        // quiet time before the still frame starts
-  int max_passes = 1000;
-  // A session's first frame on a dataset (its renderer cold: every brick missing) starts with a
-  // pass at 1/preview of the width and height, whose requests page in the bricks for a fraction
-  // of the rays; later frames, whose bricks are mostly resident, do not. 0 or 1: never.
-  int preview = kColdPreview;
-};
 
 // An encoded frame on its way to a client.
 struct OutFrame {
@@ -60,71 +44,6 @@ class StreamSink {
   // True while the client holds the maximum of unacknowledged frames: intermediate passes
   // are then not even encoded.
   virtual bool congested() const = 0;
-};
-
-// Wakes the render thread; shared so that a job outliving the service stays safe.
-struct Wakeup {
-  std::mutex mu;
-  std::condition_variable cv;
-  uint64_t events = 0;
-  void notify() {
-    {
-      std::lock_guard lk(mu);
-      events++;
-    }
-    cv.notify_all();
-  }
-};
-
-class StreamJob {
- public:
-  StreamJob(std::weak_ptr<StreamSink> sink, std::shared_ptr<Wakeup> wake, uint64_t id)
-      : sink_(std::move(sink)), wake_(std::move(wake)), id_(id) {}
-  // Network side. Each call replaces that part of the scene and cancels the frame under way.
-  void set_dataset(const std::string& id, uint32_t input);
-  void set_camera(const Camera& c, uint32_t input, bool moving);
-  void set_tf(const TransferFunction& tf, uint32_t input, bool moving);
-  void set_viewport(int w, int h, uint32_t input);
-  void set_options(const StreamOptions& o, uint32_t input);
-  StreamOptions options() const;
-  bool has_dataset() const;
-  void close();
-  uint64_t id() const { return id_; }
-
- private:
-  friend class RenderService;
-  struct Scene {
-    uint64_t gen = 0;
-    std::string dataset;
-    Camera camera = default_camera();
-    TransferFunction tf = default_tf();
-    int width = 512, height = 512;
-    StreamOptions options;
-    uint32_t input = 0;
-    bool moving = false;
-    Clock::time_point change_time = Clock::now();
-  };
-  void update(uint32_t input, bool moving, const std::function<void(Scene&)>& f);
-
-  std::weak_ptr<StreamSink> sink_;
-  std::shared_ptr<Wakeup> wake_;
-  uint64_t id_;
-  mutable std::mutex mu_;
-  Scene want_;
-  bool closed_ = false;
-
-  // Render thread only.
-  enum class Mode { Idle, Moving, Still };
-  std::unique_ptr<FrameRenderer> renderer_;
-  std::string renderer_dataset_;
-  Scene cur_;
-  Mode mode_ = Mode::Idle;
-  bool cold_ = false;  // the renderer has begun no frame yet
-  int passes_ = 0;
-  int limit_ = 1;      // passes of the frame under way
-  bool frame_done_ = true;
-  uint64_t skipped_ = 0;
-  uint64_t working_set_bytes_ = 0;
 };
 
 struct RenderRequest {
@@ -158,7 +77,8 @@ class RenderService {
   bool running() const;
   const RendererConfig& config() const { return cfg_; }
 
-  std::shared_ptr<StreamJob> open_stream(std::weak_ptr<StreamSink> sink);
+  // A new stream session's slot; the render thread picks it up on its next round.
+  std::shared_ptr<SceneSlot> open_stream(std::weak_ptr<StreamSink> sink);
   // done runs on the render thread. False when the queue is full (the caller answers 503).
   bool submit(RenderRequest req, std::function<void(RenderResult)> done);
 
@@ -171,12 +91,17 @@ class RenderService {
     bool begun = false;
     Clock::time_point t0 = Clock::now();
   };
+  struct Stream;  // a session's render state, render thread only
   void loop();
-  bool ready(StreamJob& j, Clock::time_point now, Clock::time_point* deadline);
-  void step(StreamJob& j);
+  void run_round(std::vector<Stream*>& fresh, std::vector<Stream*>& rest, size_t* rr);
+  void drain();
+  bool ready(Stream& j, const SceneSlot::State& st, Clock::time_point now, Clock::time_point* deadline);
+  void step(Stream& j);
+  bool start_frame(Stream& j, bool fresh);  // false when it failed (the session was told)
+  void fail(Stream& j, const char* code, const std::string& msg);
   bool step_http(HttpJob& h);  // true when finished
-  void begin(StreamJob& j, bool moving);
-  void send(StreamJob& j, bool converged, const PassStats& ps, double pass_ms);
+  void begin(Stream& j, bool moving);
+  void send(Stream& j, bool converged, const PassStats& ps, double pass_ms);
   std::unique_ptr<FrameRenderer> http_renderer(const std::string& dataset);
   void release_http_renderer(const std::string& dataset, std::unique_ptr<FrameRenderer> r);
   void account(const PassStats& s, double ms);
@@ -186,14 +111,15 @@ class RenderService {
   RendererConfig cfg_;
   size_t max_http_queue_;
   std::shared_ptr<Wakeup> wake_ = std::make_shared<Wakeup>();
-  std::mutex mu_;  // guards jobs_, http_queue_, stop_
-  std::vector<std::shared_ptr<StreamJob>> jobs_;
+  std::mutex mu_;  // guards opened_, http_queue_, stop_
+  std::vector<std::shared_ptr<SceneSlot>> opened_;  // slots the render thread has not taken yet
   std::deque<std::unique_ptr<HttpJob>> http_queue_;
   bool stop_ = false;
   bool running_ = false;
   uint64_t next_id_ = 1;
   std::thread thread_;
   // Render thread only.
+  std::vector<std::unique_ptr<Stream>> streams_;
   std::vector<std::unique_ptr<HttpJob>> http_active_;
   std::vector<std::pair<std::string, std::unique_ptr<FrameRenderer>>> http_idle_;
 };

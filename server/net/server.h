@@ -1,5 +1,5 @@
 #pragma once
-// `gridleap serve`: HTTP and WebSocket on one port (Boost.Beast, kept inside server.cpp).
+// `gridleap serve`: HTTP and WebSocket on one port (Boost.Beast, kept inside server/net).
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -20,7 +20,7 @@ struct ServerConfig {
   RendererConfig renderer;   // engine, pool_mb, brick, threads ...
   std::vector<std::string> procedural = {"procedural:mandelbulb?size=512",
                                          "procedural:marschner-lobb?size=64"};
-  std::string web_root;       // the web client; empty: the one in this source tree
+  std::string web_root;       // the web client; empty: the one in the source tree it was built from
   int io_threads = 2;
   double max_messages_per_second = 200;  // per session; bursts of twice that
   size_t max_http_renders = 16;          // queued or running POST /api/v1/render

@@ -23,6 +23,7 @@
 #include "batch/runner.h"
 #include "core/error.h"
 #include "core/levels.h"
+#include "test_paths.h"
 
 namespace fs = std::filesystem;
 using namespace gridleap;
@@ -63,7 +64,7 @@ pid_t spawn(const std::vector<std::string>& args) {
     argv.push_back(nullptr);
     int devnull = ::open("/dev/null", O_WRONLY);
     dup2(devnull, STDOUT_FILENO);
-    execv(GRIDLEAP_BIN, argv.data());
+    execv(gridleap::test::gridleap_bin(), argv.data());
     _exit(127);
   }
   return pid;
@@ -76,7 +77,7 @@ int wait_exit(pid_t pid) {
 }
 
 int run_batch_bin(const fs::path& job, const fs::path& out, std::vector<std::string> extra = {}) {
-  std::vector<std::string> args = {GRIDLEAP_BIN, "batch", job.string(), "-o", out.string()};
+  std::vector<std::string> args = {gridleap::test::gridleap_bin(), "batch", job.string(), "-o", out.string()};
   args.insert(args.end(), extra.begin(), extra.end());
   return wait_exit(spawn(args));
 }
@@ -118,11 +119,11 @@ TEST(BatchRun, KillAndResumeGivesTheSameFiles) {
 
   // Kill once almost at once (during start-up) and once after the first frames, then resume.
   fs::path out = dir / "killed";
-  pid_t pid = spawn({GRIDLEAP_BIN, "batch", job.string(), "-o", out.string()});
+  pid_t pid = spawn({gridleap::test::gridleap_bin(), "batch", job.string(), "-o", out.string()});
   std::this_thread::sleep_for(std::chrono::milliseconds(30));
   kill(pid, SIGKILL);
   wait_exit(pid);
-  pid = spawn({GRIDLEAP_BIN, "batch", job.string(), "-o", out.string(), "--resume"});
+  pid = spawn({gridleap::test::gridleap_bin(), "batch", job.string(), "-o", out.string(), "--resume"});
   auto t0 = std::chrono::steady_clock::now();
   while (frames_in_manifest(out) < 2 && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
@@ -150,8 +151,8 @@ TEST(BatchRun, TwoShardsEqualOneRun) {
   ASSERT_EQ(run_batch_bin(job, dir / "whole"), 0);
   // Both shards at once into one folder: the manifest lock merges their entries.
   fs::path out = dir / "sharded";
-  pid_t a = spawn({GRIDLEAP_BIN, "batch", job.string(), "-o", out.string(), "--shard", "0/2"});
-  pid_t b = spawn({GRIDLEAP_BIN, "batch", job.string(), "-o", out.string(), "--shard", "1/2"});
+  pid_t a = spawn({gridleap::test::gridleap_bin(), "batch", job.string(), "-o", out.string(), "--shard", "0/2"});
+  pid_t b = spawn({gridleap::test::gridleap_bin(), "batch", job.string(), "-o", out.string(), "--shard", "1/2"});
   ASSERT_EQ(wait_exit(a), 0);
   ASSERT_EQ(wait_exit(b), 0);
   expect_same_frames(dir / "whole", out, 8);

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "../store/test_formats.h"
+#include "test_paths.h"
 
 extern char** environ;
 
@@ -27,7 +28,7 @@ struct Run {
 
 // Runs the built binary with `args`, stdout and stderr to files; no shell in between.
 Run run_gridleap(const TempDir& dir, std::vector<std::string> args) {
-  args.insert(args.begin(), GRIDLEAP_BIN);
+  args.insert(args.begin(), gridleap::test::gridleap_bin());
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);

@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "test_paths.h"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -21,7 +23,7 @@ struct Result {
 };
 
 Result run(const std::string& args) {
-  std::string cmd = std::string(GRIDLEAP_BIN) + " " + args + " 2>&1";
+  std::string cmd = std::string(gridleap::test::gridleap_bin()) + " " + args + " 2>&1";
   Result r;
   FILE* p = ::popen(cmd.c_str(), "r");
   if (!p) return r;

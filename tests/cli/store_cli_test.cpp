@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "store/store_test_util.h"
+#include "test_paths.h"
 
 using namespace gridleap;
 using namespace gltest;
@@ -22,7 +23,7 @@ struct Result {
 
 Result gl(const std::string& args, const TempDir& dir) {
   std::string o = dir.file(".out"), e = dir.file(".err");
-  std::string cmd = std::string(GRIDLEAP_BIN) + " " + args + " >" + o + " 2>" + e;
+  std::string cmd = std::string(gridleap::test::gridleap_bin()) + " " + args + " >" + o + " 2>" + e;
   int st = std::system(cmd.c_str());
   Result r;
   r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
@@ -171,7 +172,7 @@ TEST(StoreCli, InterruptedImportLeavesNothing) {
   pid_t pid = fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {
-    execl(GRIDLEAP_BIN, GRIDLEAP_BIN, "import", "procedural:mandelbulb?size=1024", "-o", out.c_str(), "--threads",
+    execl(gridleap::test::gridleap_bin(), gridleap::test::gridleap_bin(), "import", "procedural:mandelbulb?size=1024", "-o", out.c_str(), "--threads",
           "1", "-q", (char*)nullptr);
     _exit(127);
   }

@@ -19,6 +19,7 @@
 
 #include "net/protocol.h"
 #include "net/server.h"
+#include "test_paths.h"
 
 namespace gridleap::test {
 
@@ -42,7 +43,7 @@ inline net::ServerConfig test_config() {
   c.renderer.pool_mb = 64;
   c.cache_mb = 64;
   c.procedural = test_procedural();
-  c.web_root = std::string(GRIDLEAP_SOURCE_DIR) + "/client/web";
+  c.web_root = std::string(gridleap::test::source_dir()) + "/client/web";
   c.max_messages_per_second = 1000;
   return c;
 }

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "net/protocol.h"
+#include "test_paths.h"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -30,7 +31,7 @@ std::string hex(const uint8_t* p, size_t n) {
   return s;
 }
 
-fs::path vectors() { return fs::path(GRIDLEAP_SOURCE_DIR) / "proto" / "vectors"; }
+fs::path vectors() { return fs::path(gridleap::test::source_dir()) / "proto" / "vectors"; }
 
 }  // namespace
 
@@ -132,7 +133,7 @@ TEST(Schemas, RejectsBadMessagesNamingTheField) {
 
 TEST(Schemas, EveryFileIsEmbedded) {
   int n = 0;
-  for (auto& e : fs::directory_iterator(fs::path(GRIDLEAP_SOURCE_DIR) / "proto" / "schemas")) {
+  for (auto& e : fs::directory_iterator(fs::path(gridleap::test::source_dir()) / "proto" / "schemas")) {
     std::string rel = "schemas/" + e.path().filename().string();
     ASSERT_NE(proto_file(rel), nullptr) << rel;
     n++;

@@ -12,6 +12,7 @@
 #include "image/encode.h"
 #include "store/importer.h"
 #include "store/store_format.h"
+#include "test_paths.h"
 
 using namespace gridleap;
 using namespace gridleap::test;
@@ -44,7 +45,7 @@ void spawn(Child& c, const std::vector<std::string>& args) {
     close(o[0]);
     close(e[0]);
     std::vector<char*> argv;
-    std::string bin = GRIDLEAP_BIN;
+    std::string bin = gridleap::test::gridleap_bin();
     argv.push_back(bin.data());
     std::vector<std::string> copy = args;
     for (auto& a : copy) argv.push_back(a.data());
