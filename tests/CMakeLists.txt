@@ -1,9 +1,6 @@
 # One GoogleTest executable per library, mirroring server/.
 function(gridleap_test_dir dir)
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
-  if(NOT srcs)
-    return()
-  endif()
   add_executable(test_${dir} ${srcs} ${GRIDLEAP_ROOT}/server/cli/lsan_suppressions.cpp)
   target_include_directories(test_${dir} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(test_${dir} PRIVATE GTest::gtest GTest::gtest_main ${ARGN})
@@ -17,26 +14,17 @@ function(gridleap_test_dir dir)
   endif()
 endfunction()
 
-gridleap_test_dir(core gridleap_core)
-foreach(lib store image render batch net)
-  if(TARGET gridleap_${lib})
-    gridleap_test_dir(${lib} gridleap_${lib})
-  endif()
+foreach(lib core store image render batch net)
+  gridleap_test_dir(${lib} gridleap_${lib})
 endforeach()
 # The renderer's tests build page-table words from the header the shaders share. Every Vulkan
 # test runs with both pool layouts: the texel buffer (lavapipe's default) as discovered above,
 # and the 3D-image atlas (the layout of GPUs) under the suffix ".atlas".
-if(TARGET test_render)
-  target_include_directories(test_render PRIVATE ${GRIDLEAP_ROOT}/shaders)
-  gtest_discover_tests(test_render DISCOVERY_TIMEOUT 60 TEST_SUFFIX .atlas TEST_FILTER "Vulkan*"
-    PROPERTIES TIMEOUT 600 ENVIRONMENT "GRIDLEAP_TEST_POOL_LAYOUT=atlas")
-endif()
+target_include_directories(test_render PRIVATE ${GRIDLEAP_ROOT}/shaders)
+gtest_discover_tests(test_render DISCOVERY_TIMEOUT 60 TEST_SUFFIX .atlas TEST_FILTER "Vulkan*"
+  PROPERTIES TIMEOUT 600 ENVIRONMENT "GRIDLEAP_TEST_POOL_LAYOUT=atlas")
 # The CLI tests write their bad inputs with the store's format libraries (libtiff, zlib).
-if(TARGET gridleap_store)
-  gridleap_test_dir(cli gridleap_core gridleap_store)
-else()
-  gridleap_test_dir(cli gridleap_core)
-endif()
+gridleap_test_dir(cli gridleap_core gridleap_store)
 
 # The clients' suites run against the built binary: node's test runner (frame vectors and the
 # headless Chromium test) and pytest (Python client against a live server). deploy/test.sh

@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "test_paths.h"
+
 namespace gltest {
 
 struct Result {
@@ -16,7 +18,7 @@ struct Result {
 };
 
 inline Result run(const std::string& args) {
-  std::string cmd = std::string(GRIDLEAP_BIN) + " " + args + " 2>&1";
+  std::string cmd = std::string(gridleap::test::gridleap_bin()) + " " + args + " 2>&1";
   Result r;
   FILE* p = ::popen(cmd.c_str(), "r");
   if (!p) return r;
