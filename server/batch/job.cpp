@@ -272,8 +272,9 @@ Job parse_job(const nlohmann::json& j, const std::string& where, const std::stri
     cfg.device = get_or(o, "device", cfg.device);
     job.cache_mb = get_or<uint64_t>(o, "cache_mb", job.cache_mb);
   }
-  // Each Vulkan frame starts cold (below): a 1/8-size preview pass asks for its bricks at a
-  // fraction of a full-size pass's cost (the converged image does not depend on it).
+  // A cold Vulkan renderer's frame starts with a 1/8-size preview pass that asks for its bricks
+  // at a fraction of a full-size pass's cost (the converged image does not depend on it); the
+  // runner drops it once the renderer is warm.
   p.preview = cfg.engine == Engine::Vulkan ? kColdPreview : 0;
   // A converged frame is the same from a cold or a warm renderer (docs/rendering.md), so the
   // frames share one by default.
