@@ -23,7 +23,7 @@ gridleap::cli::Register reg("bench-serve", 210, [](CLI::App& app, gridleap::cli:
   sub->add_option("--engine", *engine, "vulkan or reference")
       ->check(CLI::IsMember({"vulkan", "reference"}))
       ->capture_default_str();
-  sub->add_option("--pool-mb", o->renderer.pool_mb, "brick pool per renderer, MiB")->capture_default_str();
+  sub->add_option("--pool-mb", o->renderer.pool_mb, "GPU brick pool of the device, shared by every session, MiB")->capture_default_str();
   sub->add_option("--cache-mb", o->cache_mb, "host cache per dataset, MiB")->capture_default_str();
   sub->add_option("--threads", o->renderer.threads, "decode / reference threads")->capture_default_str();
   sub->add_option("--data", o->data_dir, "folder of stores");

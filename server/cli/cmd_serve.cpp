@@ -28,7 +28,7 @@ gridleap::cli::Register reg("serve", 60, [](CLI::App& app, gridleap::cli::Runner
                                        "default from GRIDLEAP_TOKEN");
   sub->add_option("--max-sessions", a->max_sessions, "stream sessions at once (HTTP 503 beyond)")
       ->capture_default_str();
-  sub->add_option("--pool-mb", a->pool_mb, "GPU brick pool of each renderer, MiB")->capture_default_str();
+  sub->add_option("--pool-mb", a->pool_mb, "GPU brick pool of the device, shared by every session, MiB")->capture_default_str();
   sub->add_option("--cache-mb", a->cache_mb, "host brick cache of each dataset, MiB")->capture_default_str();
   sub->add_option("--engine", a->engine, "vulkan or reference")
       ->check(CLI::IsMember({"vulkan", "reference"}))
