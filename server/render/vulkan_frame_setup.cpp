@@ -1,0 +1,127 @@
+// What the Vulkan renderer writes before a pass: frame flags, uniforms, the rays' tile ranges.
+// Vulkan structs are zero-filled by `T x{sType}`; the rest of their fields are set by name.
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
+
+#include "render/vulkan_renderer_impl.h"
+
+namespace gridleap::vkr {
+
+uint32_t VulkanRenderer::frame_flags() const {
+  uint32_t flags = 0;
+  if (cam_.projection == Projection::Orthographic) flags |= gpu::FRAME_ORTHO;
+  if (p_.shading) flags |= gpu::FRAME_SHADING;
+  if (p_.full_res) flags |= gpu::FRAME_FULL_RES;
+  if (p_.strategy == Strategy::Greedy) flags |= gpu::FRAME_GREEDY;
+  if (p_.debug == DebugView::Classification) flags |= gpu::FRAME_DEBUG_CLASS;
+  if (p_.debug == DebugView::Lod) flags |= gpu::FRAME_DEBUG_LOD;
+  // A frame's first pass starts every ray afresh: its pipeline reads no ray state (and the
+  // buffer needs no clearing), and writes every ray's.
+  if (reset_rays_) flags |= gpu::FRAME_FRESH;
+  return flags;
+}
+
+double VulkanRenderer::lod_param() const {
+  VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
+  if (cam_.projection == Projection::Orthographic)
+    return std::floor(std::log2(cam_.height * p_.pixel_error / (p_.height * geo.delta)));
+  return 2.0 * std::tan(cam_.fov_y * M_PI / 360.0) * p_.pixel_error / p_.height / geo.delta;
+}
+
+void VulkanRenderer::write_uniforms(int rw, int rh) {
+  gpu::FrameUniforms u{};
+  CameraFrame cf = camera_frame(cam_);
+  VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
+  double tan_half = std::tan(cam_.fov_y * M_PI / 360.0);
+  u.eye = {float(cam_.eye.x), float(cam_.eye.y), float(cam_.eye.z), 0};
+  u.fwd = {float(cf.f.x), float(cf.f.y), float(cf.f.z), float(tan_half)};
+  u.right = {float(cf.r.x), float(cf.r.y), float(cf.r.z), float(double(p_.width) / p_.height)};
+  u.up = {float(cf.u.x), float(cf.u.y), float(cf.u.z), float(cam_.height)};
+  u.half_size = {float(geo.half.x), float(geo.half.y), float(geo.half.z), float(geo.delta)};
+  u.params = {float(p_.step), float(p_.ert), float(lod_param()), 0};
+  auto r = cls_.tf().effective_range(info_.value_range);
+  double span = r[1] - r[0];
+  double vs = span != 0 ? vf_.scale / span : 0.0, vo = span != 0 ? (vf_.offset - r[0]) / span : 0.0;
+  double data_span = info_.value_range[1] - info_.value_range[0];
+  u.value_map = {float(vs), float(vo), float(1e-6 * std::abs(data_span) / vf_.scale), 0};
+  auto inv = pool_->atlas_inv();
+  auto per_axis = pool_->atlas_slots();
+  u.pool_inv = {inv[0], inv[1], inv[2], 0};
+  u.pool_slots = {int32_t(per_axis[0]), int32_t(per_axis[1]), int32_t(per_axis[2]), S_};
+  // A preview's rays are those of a frame rw x rh with the same camera; the level of detail
+  // stays the frame's, so that its requests are the bricks the full-size passes need.
+  u.image = {uint32_t(rw), uint32_t(rh), frame_flags(), 2 * pass_counter_};
+  u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, uint32_t(cb_)};
+  uint32_t half = uint32_t(out_w_) * uint32_t(out_h_);
+  u.list = {listed_, list_half_ * half, (list_half_ ^ 1u) * half, (uint32_t(rw) + gpu::RAY_TILE - 1) / gpu::RAY_TILE};
+  for (int L = 0; L < layout_.levels(); ++L) {
+    const LevelLayout& l = layout_.level(L);
+    u.levels[L].dims = {int32_t(l.dims[0]), int32_t(l.dims[1]), int32_t(l.dims[2]), 0};
+    u.levels[L].grid = {int32_t(l.grid[0]), int32_t(l.grid[1]), int32_t(l.grid[2]), int32_t(l.offset)};
+  }
+  std::memcpy(uniforms_.mapped(), &u, sizeof(u));
+}
+
+// Before a frame's first pass (and its preview's): from the page table and cell bits the pass
+// will read, each tile's range of t where its rays may meet something visible.
+void VulkanRenderer::write_tile_ranges(int rw, int rh) {
+  tiles_live_ = tiles_empty_ = 0;
+  RayCamera rc = ray_camera(cam_, rw, rh, double(p_.width) / p_.height);
+  TileBounds tb(rc, int(gpu::RAY_TILE));
+  VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
+  const double inf = std::numeric_limits<double>::infinity();
+  if (!ray_bounds_) {
+    tb.add_all(-inf, inf);
+  } else {
+    VisibleScene sc;
+    sc.layout = &layout_;
+    sc.pages = pages();
+    sc.half = geo.half;
+    // The t interval of each level, as the shader's level_at picks them (widened for float
+    // rounding: a sample near a boundary may take either level).
+    int nl = layout_.levels();
+    sc.level_t.assign(size_t(nl), {1.0, 0.0});
+    double lp = lod_param();
+    if (p_.full_res) {
+      sc.level_t[0] = {0.0, inf};
+    } else if (cam_.projection == Projection::Orthographic) {
+      sc.level_t[size_t(std::clamp(lp, 0.0, double(nl - 1)))] = {0.0, inf};
+    } else {
+      for (int L = 0; L < nl; ++L) {
+        double a = L == 0 ? 0.0 : std::ldexp(1.0, L) / lp * (1 - 1e-3);
+        double z = L == nl - 1 ? inf : std::ldexp(1.0, L + 1) / lp * (1 + 1e-3);
+        sc.level_t[size_t(L)] = {a, z};
+      }
+    }
+    const uint32_t* cw = cells_.as<uint32_t>();
+    sc.cells = [&](uint32_t slot, std::vector<uint8_t>& vis) {
+      constexpr size_t per_word = 32 / gpu::CELL_BITS;
+      const uint32_t* w = cw + size_t(slot) * cwords_;
+      for (size_t c = 0; c < ncells_; ++c)
+        vis[c] = ((w[c / per_word] >> (gpu::CELL_BITS * (c % per_word))) & gpu::CELL_RADIUS_MAX) == 0;
+    };
+    sc.cells_per_axis = cb_;
+    sc.cell = int(gpu::CELL);
+    add_visible(tb, sc);
+  }
+  // A step to spare either side for the float arithmetic of the shader's sample positions.
+  std::vector<float> r = tb.ranges(p_.step * geo.delta);
+  std::memcpy(tile_range_.mapped(), r.data(), r.size() * sizeof(float));
+  // Tiles whose rays meet something first, the others after: each part gets its dispatch.
+  uint32_t* list = tile_list_.as<uint32_t>();
+  uint32_t n = 0;
+  for (int part = 0; part < 2; ++part)
+    for (int y = 0; y < tb.tiles_y(); ++y)
+      for (int x = 0; x < tb.tiles_x(); ++x) {
+        size_t i = size_t(y) * size_t(tb.tiles_x()) + size_t(x);
+        bool live = r[2 * i] <= r[2 * i + 1];
+        if (live == (part == 0)) list[n++] = uint32_t(x) | (uint32_t(y) << 16);
+        if (part == 0 && live) ++tiles_live_;
+      }
+  tiles_empty_ = n - tiles_live_;
+}
+
+// One submission: clear the hash table and counters, dispatch the pass (a first pass by tile
+// lists, a resuming one over the rays the last pass left unfinished), make its writes visible
+// to the host. Waits for it.
+
+}  // namespace gridleap::vkr

@@ -1,0 +1,164 @@
+#pragma once
+// The Vulkan renderer's class, shared by the files that implement its parts:
+// vulkan_renderer.cpp (resources, frames, passes, read-back), vulkan_pager.cpp (paging through
+// the shared DevicePool), vulkan_classification.cpp (TF classification of bricks and cells),
+// vulkan_frame_setup.cpp (uniforms and the rays' tile ranges). Internal to server/render.
+#include "render/vulkan_renderer.h"
+
+#include <vulkan/vulkan.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cmath>
+#include <cstdlib>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <future>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <set>
+#include <string>
+#include <thread>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "core/error.h"
+#include "core/thread_pool.h"
+#include "core/volume.h"
+#include "gridleap_shared.h"
+#include "render/brick_data.h"
+#include "render/brick_pool.h"
+#include "render/device_pool.h"
+#include "render/classify.h"
+#include "render/empty_radius.h"
+#include "render/page_table.h"
+#include "render/pipeline_library.h"
+#include "render/ray_bounds.h"
+#include "render/request_order.h"
+#include "render/vk_context.h"
+
+namespace gridleap::vkr {
+
+using Clock = std::chrono::steady_clock;
+inline double ms_since(Clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+}
+
+inline uint32_t resident_word(uint32_t slot) { return gpu::PT_RESIDENT | slot; }
+inline uint32_t flag_of(uint32_t w) { return w & gpu::PT_FLAG_MASK; }
+
+class VulkanRenderer final : public FrameRenderer {
+ public:
+  VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererConfig& cfg);
+  ~VulkanRenderer() override;
+
+  void begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) override;
+  bool pass(PassStats* stats) override;
+  const ImageRGBA& image() const override;
+  const std::vector<float>& depth_layer() const override;
+  const std::vector<float>& lod_layer() const override;
+  const std::vector<float>& class_layer() const override;
+  const BrickSource& source() const override { return *src_; }
+
+ private:
+  void create_pipeline();
+  void resize_outputs(int w, int h);
+  void update_descriptors();
+  void load_coarsest();
+  // Reads the bricks (page indices) into staging, classifies them on arrival and uploads the
+  // non-empty ones. Under the pool's lock.
+  void page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin);
+  void read_to_staging(const uint32_t* idx, size_t n, std::array<float, 2>* ranges, uint16_t* cellq);
+  // Brings this renderer's page table up to date with the shared pool: slots that other
+  // renderers refilled drop out, slots that now hold bricks of this source map in (under this
+  // renderer's TF). Under the pool's lock, before every pass.
+  void sync_pool();
+  // Points page-table entry i at slot s (or marks it empty under the TF).
+  void map_slot(uint32_t s, uint32_t i);
+  void reclassify(const TransferFunction& tf);
+  void write_cell_bits(uint32_t slot);
+  void stop_classifier();
+  void apply_classifier_results();
+  void check_validation(const char* where);
+  void fill_layers() const;
+  size_t raster_index(size_t i) const;
+  void write_uniforms(int rw, int rh);
+  void write_tile_ranges(int rw, int rh);
+  // FrameUniforms.params.z: the LOD factor f / s0 (perspective) or the level (orthographic).
+  double lod_param() const;
+  uint32_t frame_flags() const;
+  vk::PipelineKey pipeline_key(uint32_t flags) const;
+  void record_raycast(uint32_t flags, int rw, int rh);
+  uint32_t* pages() const { return pages_.as<uint32_t>(); }
+
+  std::shared_ptr<BrickSource> src_;
+  RendererConfig cfg_;
+  SourceInfo info_;
+  VoxelFormat vf_;
+  PageLayout layout_;
+  int b_ = 32, S_ = 36;
+  size_t slot_voxels_ = 0, slot_bytes_ = 0;  // a render brick's voxels and data bytes
+  size_t dev_slot_bytes_ = 0;  // bytes of a pool slot on the device: slot_bytes_, or 4x for the corner buffer
+  uint32_t wg_x_ = 8, wg_y_ = 8;
+
+  std::shared_ptr<vk::Context> ctxp_;  // the process's context for the device (Context::shared)
+  vk::Context& ctx_;
+  bool buffer_pool_ = false;  // pool in a texel buffer of corner records (manual trilinear) instead of the atlas
+  std::shared_ptr<DevicePool> pool_;  // shared with every renderer of the process that fits it
+  uint32_t source_id_ = 0;            // this source in the pool's keys
+  std::vector<uint32_t> mine_;        // per slot: the brick of this source it holds that the page table maps, or kNone
+  std::vector<uint64_t> seen_;        // per slot: its generation when this renderer last looked
+  std::vector<uint32_t> pinned_;      // slots this renderer pinned (its coarsest level)
+  vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, ray_list_;
+  vk::Buffer tile_range_;       // per RAY_TILE tile of the raster, where its rays may meet anything (ray_bounds.h)
+  vk::Buffer tile_list_;        // a first pass's tiles: those with a range, then the others
+  uint32_t tiles_live_ = 0, tiles_empty_ = 0;  // counts of the two parts of tile_list_
+  bool ray_bounds_ = true;      // GRIDLEAP_VK_RAY_BOUNDS=0: every tile's range is everything (benchmarks)
+  VkPipelineLayout playout_ = VK_NULL_HANDLE;  // the library's, for this pool layout
+  vk::UDescriptorPool dpool_;
+  VkDescriptorSet dset_ = VK_NULL_HANDLE;
+
+  // Cells (shaders' CELL): per axis, per slot, the GPU's bits (the pool keeps their ranges).
+  int cb_ = 8;
+  size_t ncells_ = 512, cwords_ = 16;
+  double q_min_ = 0, q_scale_ = 0;                     // q = (value - q_min_) * q_scale_
+  vk::Buffer cells_;
+  std::unordered_map<uint32_t, std::array<float, 2>> learned_;  // ranges of bricks read so far
+  ThreadPool workers_;
+
+  // Frame state.
+  Camera cam_;
+  FrameParams p_;
+  Classify cls_;
+  bool have_tf_ = false;
+  std::string tf_key_;
+  bool frame_started_ = false;
+  bool reset_rays_ = true;
+  uint32_t listed_ = 0;     // rays the last pass left unfinished: the next resuming pass runs these
+  uint32_t list_half_ = 0;  // which half of ray_list_ holds them
+  std::vector<uint32_t> pending_;  // bricks the last pass asked for, paged in by the next one
+  uint64_t pending_mark_ = 0;      // that pass's use mark
+  uint32_t pass_counter_ = 0;
+  int out_w_ = 0, out_h_ = 0;
+  int rw_ = 0, rh_ = 0;         // raster of the last pass: the frame's, or a preview's
+  bool preview_next_ = false;   // the frame's next pass is its preview
+
+  // Background classification after a TF change (section 3.3).
+  std::thread cls_thread_;
+  std::atomic<bool> cls_cancel_{false};
+  std::mutex cls_mu_;
+  std::condition_variable cls_cv_;
+  bool cls_running_ = false;  // under cls_mu_: the background classification has not finished
+  std::vector<std::pair<uint32_t, uint32_t>> cls_results_;  // page index, word
+
+  mutable bool image_dirty_ = true, layers_dirty_ = true;
+  mutable ImageRGBA image_;
+  mutable std::vector<float> depth_, lod_, class_;
+};
+
+}  // namespace gridleap::vkr
