@@ -27,6 +27,15 @@ gridleap::cli::Register reg("bench-serve", 210, [](CLI::App& app, gridleap::cli:
   sub->add_option("--cache-mb", o->cache_mb, "host cache per dataset, MiB")->capture_default_str();
   sub->add_option("--threads", o->renderer.threads, "decode / reference threads")->capture_default_str();
   sub->add_option("--data", o->data_dir, "folder of stores");
+  sub->add_option("--scenario", o->scenario,
+                  "sessions: the session counts; interaction: one session, moving updates --interval-ms apart; "
+                  "second-session: a second session opens what a first rendered; cold-neighbour: warm frames "
+                  "of one session while another pages --cold-dataset")
+      ->check(CLI::IsMember({"sessions", "interaction", "second-session", "cold-neighbour"}))
+      ->capture_default_str();
+  sub->add_option("--interval-ms", o->interval_ms, "interaction: time between camera updates")->capture_default_str();
+  sub->add_option("--cold-dataset", o->cold_dataset, "cold-neighbour: the procedural source the other session pages")
+      ->capture_default_str();
   sub->add_option("--procedural", o->procedural, "procedural datasets")->capture_default_str();
   run = [o, size, engine, sub] {
     using namespace gridleap;
@@ -45,7 +54,11 @@ gridleap::cli::Register reg("bench-serve", 210, [](CLI::App& app, gridleap::cli:
         for (auto& r : opt->results()) cmd += " " + r;
       }
     o->command = cmd;
-    std::printf("%s\n", net::bench_serve(*o).dump(2).c_str());
+    nlohmann::json out = o->scenario == "interaction"      ? net::bench_interaction(*o)
+                         : o->scenario == "second-session" ? net::bench_second_session(*o)
+                         : o->scenario == "cold-neighbour" ? net::bench_cold_neighbour(*o)
+                                                           : net::bench_serve(*o);
+    std::printf("%s\n", out.dump(2).c_str());
     return 0;
   };
   return sub;

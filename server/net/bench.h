@@ -22,8 +22,17 @@ struct ServeBenchOptions {
   std::vector<std::string> procedural = {"procedural:mandelbulb?size=256",
                                          "procedural:marschner-lobb?size=64"};
   std::string command;  // recorded in the output
+  // "sessions" (the counts above), "interaction" (one session, moving updates interval_ms
+  // apart), "second-session" (a second session opens what a first one rendered), "cold-neighbour"
+  // (warm frames of one session while another pages cold_dataset).
+  std::string scenario = "sessions";
+  int interval_ms = 150;
+  std::string cold_dataset = "procedural:mandelbulb?size=1024";
 };
 
 nlohmann::json bench_serve(const ServeBenchOptions& o);
+nlohmann::json bench_interaction(const ServeBenchOptions& o);
+nlohmann::json bench_second_session(const ServeBenchOptions& o);
+nlohmann::json bench_cold_neighbour(const ServeBenchOptions& o);
 
 }  // namespace gridleap::net

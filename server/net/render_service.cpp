@@ -18,6 +18,8 @@ uint64_t unix_us() {
                       .count());
 }
 constexpr size_t kMaxIdleHttpRenderers = 4;
+// How often the render thread looks again at renderers whose bricks are loading.
+constexpr auto kPagerPoll = std::chrono::milliseconds(3);
 }  // namespace
 
 // A stream session's render state: its slot, its renderer, the scene of the frame under way.
@@ -42,7 +44,11 @@ struct RenderService::Stream {
 
 RenderService::RenderService(Catalog& catalog, Metrics& metrics, RendererConfig cfg,
                              size_t max_http_queue)
-    : catalog_(catalog), metrics_(metrics), cfg_(cfg), max_http_queue_(max_http_queue) {}
+    : catalog_(catalog), metrics_(metrics), cfg_(cfg), max_http_queue_(max_http_queue) {
+  // The render thread never waits for one renderer's bricks: it passes over a renderer whose
+  // bricks are loading (refine_ready) and serves the others meanwhile.
+  cfg_.page_wait_ms = 0;
+}
 
 RenderService::~RenderService() { stop(); }
 
@@ -109,7 +115,10 @@ bool RenderService::ready(Stream& j, const SceneSlot::State& st, Clock::time_poi
     *deadline = std::min(*deadline, t);
     return false;
   }
-  return j.mode == Stream::Mode::Still && !j.frame_done;
+  if (j.mode != Stream::Mode::Still || j.frame_done) return false;
+  if (j.passes == 0 || !j.renderer || j.renderer->refine_ready()) return true;
+  *deadline = std::min(*deadline, now + kPagerPoll);
+  return false;
 }
 
 void RenderService::begin(Stream& j, bool moving) {
@@ -136,24 +145,17 @@ void RenderService::begin(Stream& j, bool moving) {
 void RenderService::send(Stream& j, bool converged, const PassStats& ps, double pass_ms) {
   auto sink = j.slot->sink();
   if (!sink) return;
-  const ImageRGBA& img = j.renderer->image();
-  const float bg[3] = {0, 0, 0};
   bool moving = j.mode == Stream::Mode::Moving;
   bool png = converged && !moving && j.cur.options.still_png;
   int q = moving ? j.cur.options.quality_moving : j.cur.options.quality_still;
-  std::vector<uint8_t> payload = png ? encode_png(img, bg) : encode_jpeg(img, bg, q);
   FrameHeader h;
   h.input = j.cur.input;
   h.pass = uint16_t(std::min(j.passes, 65535));
   h.flags = uint16_t((converged && !moving ? kFlagConverged : 0) | (moving ? kFlagMoving : 0));
-  h.width = uint32_t(img.width);
-  h.height = uint32_t(img.height);
   h.codec = png ? Codec::Png : Codec::Jpeg;
   h.quality = uint8_t(png ? 0 : q);
-  h.server_time_us = unix_us();
   h.render_us = uint32_t(std::min(pass_ms * 1000.0, 4.0e9));
   auto f = std::make_shared<OutFrame>();
-  f->bytes = encode_frame(h, payload.data(), payload.size());
   f->gen = j.cur.gen;
   f->input = j.cur.input;
   f->converged = converged && !moving;
@@ -163,10 +165,7 @@ void RenderService::send(Stream& j, bool converged, const PassStats& ps, double 
               {"pass", j.passes},
               {"converged", f->converged},
               {"moving", moving},
-              {"width", img.width},
-              {"height", img.height},
               {"pass_ms", pass_ms},
-              {"frame_ms", ms_since(j.cur.change_time)},
               {"working_set_bricks", ps.working_set_bricks},
               {"working_set_bytes", ps.working_set_bytes},
               {"bricks_loaded", ps.bricks_loaded},
@@ -174,7 +173,29 @@ void RenderService::send(Stream& j, bool converged, const PassStats& ps, double 
   CacheStats c = j.renderer->source().cache_stats();
   f->stats["cache"] = {{"hits", c.hits}, {"misses", c.misses}, {"bytes", c.bytes}, {"capacity", c.capacity}};
   j.skipped = 0;
-  sink->deliver_frame(std::move(f));
+  // Encoding runs on the encoder thread, so the next pass (another session's, or this one's
+  // refinement) starts at once; the image is copied because the renderer's next pass writes it.
+  auto img = std::make_shared<ImageRGBA>(j.renderer->image());
+  std::weak_ptr<StreamSink> weak = sink;
+  encoder_.post([this, img, f, h, png, q, weak]() mutable {
+    auto sink = weak.lock();
+    if (!sink) return;
+    try {
+      const float bg[3] = {0, 0, 0};
+      std::vector<uint8_t> payload = png ? encode_png(*img, bg) : encode_jpeg(*img, bg, q);
+      h.width = uint32_t(img->width);
+      h.height = uint32_t(img->height);
+      h.server_time_us = unix_us();
+      f->bytes = encode_frame(h, payload.data(), payload.size());
+      f->stats["width"] = img->width;
+      f->stats["height"] = img->height;
+      f->stats["frame_ms"] = ms_since(f->change_time);
+      sink->deliver_frame(std::move(f));
+    } catch (const std::exception& e) {
+      metrics_.render_errors++;
+      sink->deliver_error("render_failed", std::string("encoding failed: ") + e.what());
+    }
+  });
 }
 
 void RenderService::fail(Stream& j, const char* code, const std::string& msg) {
@@ -239,11 +260,7 @@ void RenderService::step(Stream& j) {
     metrics_.frames_skipped++;
     return;
   }
-  try {
-    send(j, converged || (done && j.mode == Stream::Mode::Still), ps, ms);
-  } catch (const std::exception& e) {
-    fail(j, "render_failed", std::string("encoding failed: ") + e.what());
-  }
+  send(j, converged || (done && j.mode == Stream::Mode::Still), ps, ms);
 }
 
 std::unique_ptr<FrameRenderer> RenderService::http_renderer(const std::string& dataset) {
@@ -270,6 +287,7 @@ bool RenderService::step_http(HttpJob& h) {
       h.renderer->begin_frame(h.req.camera, h.req.tf, h.req.params);
       h.begun = true;
     }
+    if (h.stats.passes > 0 && !h.renderer->refine_ready()) return false;
     PassStats ps;
     auto t0 = Clock::now();
     bool conv = h.renderer->pass(&ps);
@@ -342,7 +360,11 @@ void RenderService::loop() {
     }
     streams_.erase(std::remove_if(streams_.begin(), streams_.end(), [](auto& j) { return j->closed; }),
                    streams_.end());
-    if (fresh.empty() && rest.empty() && http_active_.empty()) {
+    bool http_waiting = !http_active_.empty() && std::none_of(http_active_.begin(), http_active_.end(), [](auto& h) {
+      return !h->begun || !h->renderer || h->renderer->refine_ready();
+    });
+    if (fresh.empty() && rest.empty() && http_waiting) deadline = std::min(deadline, now + kPagerPoll);
+    if (fresh.empty() && rest.empty() && (http_active_.empty() || http_waiting)) {
       bool pending = false;
       {
         std::lock_guard jl(mu_);
@@ -397,6 +419,7 @@ void RenderService::drain() {
     r.error = "server shutting down";
     h->done(std::move(r));
   }
+  encoder_.drain();
   streams_.clear();
   http_idle_.clear();
 }

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "core/camera.h"
+#include "core/serial_worker.h"
 #include "core/tf.h"
 #include "image/encode.h"
 #include "net/catalog.h"
@@ -35,7 +36,7 @@ struct OutFrame {
   Clock::time_point change_time;  // when that update arrived
 };
 
-// The network end of a stream; called from the render thread.
+// The network end of a stream; called from the render thread and the encoder thread.
 class StreamSink {
  public:
   virtual ~StreamSink() = default;
@@ -122,6 +123,9 @@ class RenderService {
   std::vector<std::unique_ptr<Stream>> streams_;
   std::vector<std::unique_ptr<HttpJob>> http_active_;
   std::vector<std::pair<std::string, std::unique_ptr<FrameRenderer>>> http_idle_;
+  // Encodes stream frames off the render thread, in the order they were rendered. Declared
+  // last: destroyed first, after its last frames went out.
+  SerialWorker encoder_{4};
 };
 
 }  // namespace gridleap::net

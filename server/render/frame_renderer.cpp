@@ -29,6 +29,8 @@ nlohmann::json PassStats::to_json() const {
       {"io_ms", io_ms},
       {"decompress_ms", decompress_ms},
       {"upload_ms", upload_ms},
+      {"load_ms", load_ms},
+      {"page_wait_ms", page_wait_ms},
       {"classify_ms", classify_ms},
       {"bounds_ms", bounds_ms},
       {"total_ms", total_ms},
@@ -51,6 +53,8 @@ void PassStats::accumulate(const PassStats& o) {
   io_ms += o.io_ms;
   decompress_ms += o.decompress_ms;
   upload_ms += o.upload_ms;
+  load_ms += o.load_ms;
+  page_wait_ms += o.page_wait_ms;
   classify_ms += o.classify_ms;
   bounds_ms += o.bounds_ms;
   total_ms += o.total_ms;

@@ -62,11 +62,20 @@ struct RendererConfig {
   // not yet classified count as missing, so the pass is coarser); < 0: until it has finished,
   // which makes first passes independent of timing (tests that compare them).
   int classify_wait_ms = 30;
+  // How long a pass waits for the bricks the last pass asked for, at most (it waits about as
+  // long as a raycast takes, so loading and raycasting overlap; a frame's first pass never
+  // waits); < 0: until every one has loaded, which makes the passes of a frame independent of
+  // timing (tests that compare them).
+  int page_wait_ms = 250;
 };
 
 struct PassStats {
   double raycast_ms = 0, readback_ms = 0, io_ms = 0, decompress_ms = 0, upload_ms = 0,
          classify_ms = 0, bounds_ms = 0, total_ms = 0;  // bounds: the rays' tile ranges (ray_bounds.h)
+  // load: the pager's threads' time reading bricks (through the host cache: I/O, decompression
+  // and rebricking) since the last pass, summed over its threads, mostly hidden behind
+  // raycasting; page_wait: how long the pass waited for bricks before it started.
+  double load_ms = 0, page_wait_ms = 0;
   uint64_t bricks_requested = 0, requests_dropped = 0, bricks_loaded = 0, bricks_evicted = 0;
   uint64_t working_set_bricks = 0, working_set_bytes = 0;
   uint64_t cache_hits = 0, cache_misses = 0;
@@ -99,6 +108,10 @@ class FrameRenderer {
   virtual const std::vector<float>& lod_layer() const = 0;
   virtual const std::vector<float>& class_layer() const = 0;
   virtual const BrickSource& source() const = 0;
+  // False while the bricks the last pass asked for are still loading and none has arrived: a
+  // pass now would show what the last one did. Schedulers of several renderers on one thread
+  // pass over such a renderer instead of waiting for it.
+  virtual bool refine_ready() const { return true; }
 };
 
 std::unique_ptr<FrameRenderer> make_renderer(std::shared_ptr<BrickSource> src,

@@ -55,30 +55,30 @@ void VulkanRenderer::sync_pool() {
   workers_.parallel_for(fresh.size(), [&](size_t j) { write_cell_bits(fresh[j]); });
 }
 
-// Reads bricks (page indices) on the workers into the pool's staging slots 0..n-1, as the pool
-// stores them (int16 shifted to uint16, corner records for the texel buffer), with the value
-// ranges of each brick and of its cells.
-void VulkanRenderer::read_to_staging(const uint32_t* idx, size_t n, std::array<float, 2>* ranges, uint16_t* cellq) {
-  uint8_t* stage = pool_->staging();
-  workers_.parallel_for(n, [&](size_t j) {
-    int L;
-    Dims3 bk;
-    GL_CHECK(layout_.decode(idx[j], &L, &bk));
-    // The buffer pool's records are built from the brick read into a scratch buffer.
-    std::vector<uint8_t> scratch(buffer_pool_ ? slot_bytes_ : 0);
-    void* out = buffer_pool_ ? static_cast<void*>(scratch.data()) : stage + j * dev_slot_bytes_;
-    src_->read_brick(L, bk, b_, int(gpu::GHOST), out);
-    ranges[j] = brick_minmax(info_.dtype, out, slot_voxels_);
-    cell_ranges(info_.dtype, out, S_, cb_, q_min_, q_scale_, cellq + j * ncells_ * 2);
-    if (info_.dtype == DType::I16) {
-      auto* v = static_cast<uint16_t*>(out);
-      for (size_t q = 0; q < slot_voxels_; ++q) v[q] ^= 0x8000u;
-    }
-    if (buffer_pool_) expand_corners(vf_.bytes, out, S_, stage + j * dev_slot_bytes_);
-  });
+// Reads brick `i` as the pool stores it (int16 shifted to uint16, corner records for the texel
+// buffer), with the value ranges of the brick and of its cells. Runs on the pager's threads and
+// the workers: reads only what the constructor fixed.
+void VulkanRenderer::load_brick(uint32_t i, LoadedBrick& out) const {
+  int L;
+  Dims3 bk;
+  GL_CHECK(layout_.decode(i, &L, &bk));
+  out.index = i;
+  out.data.resize(dev_slot_bytes_);
+  // The buffer pool's records are built from the brick read into a scratch buffer.
+  std::vector<uint8_t> scratch(buffer_pool_ ? slot_bytes_ : 0);
+  void* vals = buffer_pool_ ? static_cast<void*>(scratch.data()) : out.data.data();
+  src_->read_brick(L, bk, b_, int(gpu::GHOST), vals);
+  out.range = brick_minmax(info_.dtype, vals, slot_voxels_);
+  out.cells_q.resize(ncells_ * 2);
+  cell_ranges(info_.dtype, vals, S_, cb_, q_min_, q_scale_, out.cells_q.data());
+  if (info_.dtype == DType::I16) {
+    auto* v = static_cast<uint16_t*>(vals);
+    for (size_t q = 0; q < slot_voxels_; ++q) v[q] ^= 0x8000u;
+  }
+  if (buffer_pool_) expand_corners(vf_.bytes, vals, S_, out.data.data());
 }
 
-void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin) {
+std::vector<uint32_t> VulkanRenderer::to_load(const std::vector<uint32_t>& indices, PassStats& ps, bool pin) {
   uint32_t* pt = pages();
   // Classify what we can without reading: known ranges make a missing brick empty at once.
   auto t_cls = Clock::now();
@@ -113,31 +113,44 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
     todo.push_back(i);
   }
   ps.classify_ms += ms_since(t_cls);
-  if (todo.empty()) return;
+  return todo;
+}
 
+void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin) {
+  std::vector<uint32_t> todo = to_load(indices, ps, pin);
+  std::vector<LoadedBrick> bricks(todo.size());
+  auto t_read = Clock::now();
+  workers_.parallel_for(todo.size(), [&](size_t j) { load_brick(todo[j], bricks[j]); });
+  ps.load_ms += ms_since(t_read);
+  apply_loaded(bricks, ps, pin);
+}
+
+void VulkanRenderer::apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& ps, bool pin) {
+  if (bricks.empty()) return;
+  uint32_t* pt = pages();
   // Not cut to the free slots: bricks found empty once read take none, and on sparse data most
-  // requests are such (reading stops below when the pool has no slot left).
-
-  CacheStats c0 = src_->cache_stats();
-  double read_wall = 0;
+  // loads are such (applying stops below when the pool has no slot left).
   const size_t staging_slots = pool_->staging_slots();
-  for (size_t base = 0; base < todo.size(); base += staging_slots) {
-    size_t n = std::min(staging_slots, todo.size() - base);
-    std::vector<std::array<float, 2>> ranges(n);
-    std::vector<uint16_t> cellq(n * ncells_ * 2);
-    auto t_read = Clock::now();
-    read_to_staging(todo.data() + base, n, ranges.data(), cellq.data());
-    read_wall += ms_since(t_read);
-
-    auto t_up = Clock::now();
+  uint8_t* stage = pool_->staging();
+  auto t_up = Clock::now();
+  for (size_t base = 0; base < bricks.size(); base += staging_slots) {
+    size_t n = std::min(staging_slots, bricks.size() - base);
     std::vector<std::pair<size_t, uint32_t>> copies;
     std::vector<std::pair<uint32_t, uint32_t>> words;
     std::vector<uint32_t> cells_todo;
     bool full = false;
     for (size_t j = 0; j < n; ++j) {
-      uint32_t i = todo[base + j];
-      learned_[i] = ranges[j];
-      bool empty = have_tf_ && cls_.empty(ranges[j][0], ranges[j][1]);
+      LoadedBrick& lb = bricks[base + j];
+      uint32_t i = lb.index;
+      learned_[i] = lb.range;
+      // Loaded for an earlier frame or TF, and resident or classified since: nothing to do.
+      if (!pin && flag_of(pt[i]) != gpu::PT_MISSING) continue;
+      if (uint32_t have = pool_->find(DevicePool::key(source_id_, i)); !pin && have != BrickPool::kNone) {
+        map_slot(have, i);
+        if (mine_[have] == i) cells_todo.push_back(have);
+        continue;
+      }
+      bool empty = have_tf_ && cls_.empty(lb.range[0], lb.range[1]);
       if (empty && !pin) {
         words.push_back({i, gpu::PT_EMPTY});
         continue;
@@ -159,9 +172,10 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
         pool_->slots_lru().pin(slot);
         pinned_.push_back(slot);
       }
-      pool_->set_contents(slot, ranges[j], cellq.data() + j * ncells_ * 2);
+      pool_->set_contents(slot, lb.range, lb.cells_q.data());
       seen_[slot] = pool_->generation(slot);
-      copies.push_back({j, slot});
+      std::memcpy(stage + copies.size() * dev_slot_bytes_, lb.data.data(), dev_slot_bytes_);
+      copies.push_back({copies.size(), slot});
       if (!empty) {
         mine_[slot] = i;
         cells_todo.push_back(slot);
@@ -170,21 +184,56 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
       ++ps.bricks_loaded;
     }
     pool_->upload(copies);
-    for (uint32_t slot : cells_todo) write_cell_bits(slot);
+    workers_.parallel_for(cells_todo.size(), [&](size_t j) { write_cell_bits(cells_todo[j]); });
     for (auto [i, w] : words) pt[i] = w;
-    ps.upload_ms += ms_since(t_up);
     if (full) break;
   }
-  CacheStats c1 = src_->cache_stats();
-  ps.cache_hits += c1.hits - c0.hits;
-  ps.cache_misses += c1.misses - c0.misses;
-  double io = c1.io_ms - c0.io_ms, dec = c1.decompress_ms - c0.decompress_ms;
+  ps.upload_ms += ms_since(t_up);
+}
+
+void VulkanRenderer::wait_for_pager(bool first_pass) {
+  if (!pager_ || pager_->idle()) return;
+  int wait = cfg_.page_wait_ms;
+  if (wait < 0) {
+    pager_->wait_idle(std::chrono::milliseconds(-1));
+    return;
+  }
+  // A frame's first pass shows what is resident at once (a moving camera's frame never waits
+  // for the disk); later passes wait for their bricks about as long as a pass costs, so that
+  // raycasting and loading overlap and neither waits long for the other.
+  if (first_pass) return;
+  double bound = std::min(double(wait), std::max(1.0, last_raycast_ms_));
+  pager_->wait_idle(std::chrono::milliseconds(int64_t(bound)));
+}
+
+void VulkanRenderer::take_loaded(PassStats& ps) {
+  if (!pager_) return;
+  std::vector<LoadedBrick> got = pager_->take(std::numeric_limits<size_t>::max());
+  apply_loaded(got, ps, false);
+  account_loading(ps);
+}
+
+void VulkanRenderer::account_loading(PassStats& ps) {
+  CacheStats c = src_->cache_stats();
+  PagerStats pg = pager_->stats();
+  ps.cache_hits += c.hits - cache_seen_.hits;
+  ps.cache_misses += c.misses - cache_seen_.misses;
+  double io = c.io_ms - cache_seen_.io_ms, dec = c.decompress_ms - cache_seen_.decompress_ms;
+  double load = pg.load_ms - pager_seen_.load_ms;
+  ps.load_ms += load;
   if (io > 0 || dec > 0) {
     ps.io_ms += io;
     ps.decompress_ms += dec;
   } else {
-    ps.io_ms += read_wall;  // procedural sources: generating is their I/O
+    ps.io_ms += load;  // procedural sources: generating is their I/O
   }
+  cache_seen_ = c;
+  pager_seen_ = pg;
+}
+
+void VulkanRenderer::request_bricks(const std::vector<uint32_t>& keys, PassStats& ps) {
+  std::vector<uint32_t> todo = to_load(keys, ps, false);
+  pager_->request(todo);
 }
 
 }  // namespace gridleap::vkr

@@ -97,6 +97,11 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   resize_outputs(1, 1);
 
   load_coarsest();
+  cache_seen_ = src_->cache_stats();
+  // As many loaders as decode workers, at most a staging buffer's worth of bricks waiting.
+  pager_ = std::make_unique<Pager>([this](uint32_t i, LoadedBrick& out) { load_brick(i, out); }, workers_.size(),
+                                   pool_->staging_slots());
+  pager_seen_ = pager_->stats();
   usual.get();
   check_validation("initialisation");
   // The passes after a frame's first resume their rays: that variant compiles in the background.
@@ -107,6 +112,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
 }
 
 VulkanRenderer::~VulkanRenderer() {
+  pager_.reset();  // its threads read through this renderer
   stop_classifier();
   {
     auto lk = pool_->lock();
@@ -230,6 +236,7 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
     entry[4 * i + 2] = entry[4 * i + 3] = 0;
   }
   frame_started_ = true;
+  first_pass_ = true;
   reset_rays_ = true;
   preview_next_ = p.preview > 1;
   rw_ = p.width;
@@ -279,6 +286,11 @@ bool VulkanRenderer::pass(PassStats* stats) {
   if (!frame_started_) throw UsageError("pass() before begin_frame()");
   auto t_total = Clock::now();
   PassStats ps;
+  // Waiting for bricks is outside the pool's lock: other renderers' passes go on meanwhile.
+  auto t_wait = Clock::now();
+  wait_for_pager(first_pass_);
+  ps.page_wait_ms = ms_since(t_wait);
+  first_pass_ = false;
   auto pool_lock = pool_->lock();  // held to the end of the pass: no slot it samples is evicted
   pass_counter_ = pool_->next_pass_mark();
   sync_pool();
@@ -295,14 +307,11 @@ bool VulkanRenderer::pass(PassStats* stats) {
   }
   apply_classifier_results();
   ps.classify_ms += ms_since(t_cls);
-  if (!pending_.empty()) {
-    // Slots filled in this round are marked past every use mark of the pass that asked for
-    // them, so they stay.
-    pool_->slots_lru().begin_round(pending_mark_ + 2);
-    page_in(std::move(pending_), ps, false);
-    pending_.clear();
-    check_validation("paging");
-  }
+  // What the pager loaded since the last pass goes into the pool and the page table. Slots
+  // filled now are marked past every use mark of the pass that asked for them, so they stay.
+  if (pager_->ready() > 0) pool_->slots_lru().begin_round(pending_mark_ + 2);
+  take_loaded(ps);
+  check_validation("paging");
   bool preview = preview_next_;
   preview_next_ = false;
   int rw = p_.width, rh = p_.height;
@@ -321,6 +330,7 @@ bool VulkanRenderer::pass(PassStats* stats) {
   auto t_ray = Clock::now();
   record_raycast(flags, rw, rh);
   ps.raycast_ms = ms_since(t_ray);
+  last_raycast_ms_ = ps.raycast_ms;
   reset_rays_ = preview;  // the full-size pass after a preview starts its rays afresh
   rw_ = rw;
   rh_ = rh;
@@ -348,11 +358,9 @@ bool VulkanRenderer::pass(PassStats* stats) {
   ps.working_set_bytes = ps.working_set_bricks * slot_bytes_;
   ps.readback_ms = ms_since(t_rb);
 
-  // The requests are paged in at the start of the next pass, so that this pass's picture is
-  // out before its I/O (a cold start's first image no longer waits for the bricks it asked for).
-  pending_.clear();
+  // The pager loads the requests while the next pass raycasts (section 3.4).
   if (!converged) {
-    pending_ = std::move(keys);
+    request_bricks(keys, ps);
     pending_mark_ = mark;
   }
   ps.total_ms = ms_since(t_total);

@@ -37,6 +37,7 @@
 #include "render/classify.h"
 #include "render/empty_radius.h"
 #include "render/page_table.h"
+#include "render/pager.h"
 #include "render/pipeline_library.h"
 #include "render/ray_bounds.h"
 #include "render/request_order.h"
@@ -64,16 +65,28 @@ class VulkanRenderer final : public FrameRenderer {
   const std::vector<float>& lod_layer() const override;
   const std::vector<float>& class_layer() const override;
   const BrickSource& source() const override { return *src_; }
+  bool refine_ready() const override { return !pager_ || pager_->ready() > 0 || pager_->idle(); }
 
  private:
   void create_pipeline();
   void resize_outputs(int w, int h);
   void update_descriptors();
   void load_coarsest();
-  // Reads the bricks (page indices) into staging, classifies them on arrival and uploads the
-  // non-empty ones. Under the pool's lock.
+  // Loads bricks (page indices) at once on the workers and applies them (the coarsest level).
+  // Under the pool's lock.
   void page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin);
-  void read_to_staging(const uint32_t* idx, size_t n, std::array<float, 2>* ranges, uint16_t* cellq);
+  // Of the requested bricks, those that must be read: the others are mapped from the pool or
+  // classified empty from known ranges on the way. Under the pool's lock.
+  std::vector<uint32_t> to_load(const std::vector<uint32_t>& indices, PassStats& ps, bool pin);
+  void load_brick(uint32_t index, LoadedBrick& out) const;
+  // Puts loaded bricks into the pool (through staging) and the page table, classified under the
+  // current TF. Under the pool's lock.
+  void apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& ps, bool pin);
+  void wait_for_pager(bool first_pass);
+  void take_loaded(PassStats& ps);
+  void request_bricks(const std::vector<uint32_t>& keys, PassStats& ps);
+  // Cache and pager figures since the last pass go to this one.
+  void account_loading(PassStats& ps);
   // Brings this renderer's page table up to date with the shared pool: slots that other
   // renderers refilled drop out, slots that now hold bricks of this source map in (under this
   // renderer's TF). Under the pool's lock, before every pass.
@@ -141,8 +154,12 @@ class VulkanRenderer final : public FrameRenderer {
   bool reset_rays_ = true;
   uint32_t listed_ = 0;     // rays the last pass left unfinished: the next resuming pass runs these
   uint32_t list_half_ = 0;  // which half of ray_list_ holds them
-  std::vector<uint32_t> pending_;  // bricks the last pass asked for, paged in by the next one
-  uint64_t pending_mark_ = 0;      // that pass's use mark
+  std::unique_ptr<Pager> pager_;   // loads what passes ask for while later passes raycast
+  uint64_t pending_mark_ = 0;      // use mark of the last pass that asked for bricks
+  bool first_pass_ = true;         // the next pass is its frame's first
+  double last_raycast_ms_ = 0;
+  CacheStats cache_seen_;          // the source's and the pager's figures at the last pass
+  PagerStats pager_seen_;
   uint32_t pass_counter_ = 0;
   int out_w_ = 0, out_h_ = 0;
   int rw_ = 0, rh_ = 0;         // raster of the last pass: the frame's, or a preview's

@@ -3,6 +3,9 @@
 // different sizes (so other slots, evictions and more passes), with each pool layout.
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <thread>
+
 #include <cstring>
 
 #include "render/vulkan_support_test.h"
@@ -69,6 +72,26 @@ ImageRGBA converged(FrameRenderer& r, const Camera& cam, const TransferFunction&
   return c.last;
 }
 
+// A source whose bricks take a while to read (a remote store's latency): the pager's loads then
+// finish during later passes, which raycast with what is resident meanwhile.
+class SlowSource : public BrickSource {
+ public:
+  SlowSource(std::shared_ptr<BrickSource> s, std::chrono::milliseconds delay) : s_(std::move(s)), delay_(delay) {}
+  const SourceInfo& info() const override { return s_->info(); }
+  void read_brick(int level, const Dims3& brick, int b, int g, void* out) override {
+    std::this_thread::sleep_for(delay_);
+    s_->read_brick(level, brick, b, g, out);
+  }
+  std::optional<std::array<double, 2>> brick_range(int level, const Dims3& brick, int b, int g) override {
+    return s_->brick_range(level, brick, b, g);
+  }
+  void read_box(int level, const Dims3& lo, const Dims3& hi, void* out) override { s_->read_box(level, lo, hi, out); }
+
+ private:
+  std::shared_ptr<BrickSource> s_;
+  std::chrono::milliseconds delay_;
+};
+
 class Determinism : public ::testing::TestWithParam<PoolLayout> {};
 
 TEST_P(Determinism, ColdWarmAndPoolSizeGiveTheSameBytes) {
@@ -114,6 +137,32 @@ TEST_P(Determinism, ColdWarmAndPoolSizeGiveTheSameBytes) {
     if (GetParam() == PoolLayout::TexelBuffer && mb == 512) c2.pool_mb = 128;  // lavapipe's texel limit
     auto r = make_vulkan_renderer(src, c2);
     EXPECT_EQ(differing_floats(converged(*r, cam_a(), test_tf(), p), want), 0u) << "pool " << c2.pool_mb << " MiB";
+  }
+}
+
+// The asynchronous pager: passes that never wait for their bricks (page_wait_ms 0) on a source
+// whose reads are slow converge to the bytes of passes that wait for every brick (-1), through
+// more passes, some of which found nothing new.
+TEST_P(Determinism, PassesThatDoNotWaitForTheirBricksConvergeToTheSameBytes) {
+  auto src = volume();
+  const FrameParams p = scene_params();
+  RendererConfig cfg = vcfg(16);
+  cfg.pool_layout = GetParam();
+  cfg.pool_mb = 64;
+  Converged waited = run_frame(*make_vulkan_renderer(src, cfg), cam_a(), test_tf(), p);
+  ASSERT_TRUE(waited.converged);
+  for (int wait_ms : {0, 5}) {
+    SCOPED_TRACE("page_wait_ms " + std::to_string(wait_ms));
+    RendererConfig c2 = cfg;
+    c2.page_wait_ms = wait_ms;
+    c2.pool_mb = 64 + 1 + uint64_t(wait_ms);  // a pool of its own: cold
+    auto slow = std::make_shared<SlowSource>(src, std::chrono::milliseconds(4));
+    auto r = make_vulkan_renderer(slow, c2);
+    Converged c = run_frame(*r, cam_a(), test_tf(), p);
+    ASSERT_TRUE(c.converged) << c.passes << " passes";
+    EXPECT_EQ(differing_floats(c.last, waited.last), 0u);
+    EXPECT_GT(c.passes, waited.passes) << "the passes should have run ahead of the loads";
+    EXPECT_GT(c.total.load_ms, 0.0);
   }
 }
 

@@ -219,6 +219,7 @@ inline Converged run_frame(FrameRenderer& r, const Camera& cam, const TransferFu
     c.total.bricks_requested += ps.bricks_requested;
     c.total.bricks_evicted += ps.bricks_evicted;
     c.total.requests_dropped += ps.requests_dropped;
+    c.total.load_ms += ps.load_ms;
     if (i == 0) {
       c.first = r.image();
       c.first_class = r.class_layer();
@@ -259,6 +260,7 @@ inline RendererConfig vcfg(int brick = 32) {
   if (const char* l = std::getenv("GRIDLEAP_TEST_POOL_LAYOUT"); l && *l)
     c.pool_layout = parse_pool_layout(l, "GRIDLEAP_TEST_POOL_LAYOUT");
   c.classify_wait_ms = -1;
+  c.page_wait_ms = -1;  // passes wait for their bricks: pass counts independent of timing
   c.brick = brick;
   c.validation = true;
   c.pool_mb = 16;
