@@ -126,7 +126,7 @@ struct RayState {
 
 // Push constants of the raycast: where in tile_list a first pass's dispatch starts.
 struct RaycastPush {
-  uint tile_base;
+  uint tile_base;  // first workgroup of the dispatch in its list: tiles of a first pass, rays of a resuming one
 };
 
 struct Counters {

@@ -120,7 +120,7 @@ void main() {
   }
   bool live = pix.x < W && pix.y < H;
   if ((fflags & FRAME_FRESH) == 0u) {
-    uint i = gl_WorkGroupID.x * (gl_WorkGroupSize.x * gl_WorkGroupSize.y) + gl_LocalInvocationIndex;
+    uint i = (pc.tile_base + gl_WorkGroupID.x) * (gl_WorkGroupSize.x * gl_WorkGroupSize.y) + gl_LocalInvocationIndex;
     live = i < fr.list.x;
     uint packed = live ? ray_list[fr.list.y + i] : 0u;
     pix = uvec2(packed & 0xFFFFu, packed >> 16u);

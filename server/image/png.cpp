@@ -26,6 +26,12 @@ std::vector<uint8_t> encode_png(const ImageRGBA& img, const float background[3])
   Ctx ctx(spng_ctx_new(SPNG_CTX_ENCODER));
   if (!ctx) throw Error("png: out of memory");
   check(spng_set_option(ctx.get(), SPNG_ENCODE_TO_BUFFER, 1), "encoder option");
+  // Fast deflate and the one "up" filter: 12x less time than zlib's default level with the
+  // adaptive filter choice, for about 30 % more bytes on volume renderings (a 1080p frame:
+  // 40 ms instead of 495 ms here). Frames are encoded once per pass or batch frame, on cores
+  // that raycast too.
+  check(spng_set_option(ctx.get(), SPNG_IMG_COMPRESSION_LEVEL, 1), "compression level");
+  check(spng_set_option(ctx.get(), SPNG_FILTER_CHOICE, SPNG_FILTER_CHOICE_UP), "filter choice");
   spng_ihdr ihdr{};
   ihdr.width = uint32_t(img.width);
   ihdr.height = uint32_t(img.height);

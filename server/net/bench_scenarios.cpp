@@ -1,6 +1,8 @@
 // The serve benchmarks of single situations (`gridleap bench serve --scenario`): interaction
 // latency under a paced camera, a second viewer of a dataset, warm frames beside a cold one.
 #include <boost/asio/steady_timer.hpp>
+#include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <deque>
 #include <thread>
@@ -163,6 +165,8 @@ class PacedClient {
       if (!ws_.got_binary()) {
         auto j = json::parse(beast::buffers_to_string(buf_.data()), nullptr, false);
         if (j.is_object() && j.value("type", "") == "error") return fail("server error: " + j.dump());
+        if (j.is_object() && j.value("type", "") == "stats" && std::getenv("GRIDLEAP_BENCH_TRACE"))
+          std::fprintf(stderr, "%.0f %s\n", ms_between(start_, now), j.dump().c_str());
         return read_next();
       }
       FrameHeader h = decode();
@@ -226,6 +230,7 @@ json bench_interaction(const ServeBenchOptions& o) {
   out["updates"] = o.updates;
   out["update_to_first_frame_ms"] = percentiles(shown);
   out["updates_never_shown"] = lat.size() - shown.size();
+  out["latency_ms"] = lat;
   return out;
 }
 

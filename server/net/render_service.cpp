@@ -240,6 +240,13 @@ void RenderService::step(Stream& j) {
   bool converged = false;
   auto t0 = Clock::now();
   try {
+    // A still frame's pass stops part-way once a newer update has come (the next round starts
+    // its frame); a moving frame's passes are short and always finish, so motion is seen.
+    Stream* jp = &j;
+    if (j.mode == Stream::Mode::Still)
+      j.renderer->set_cancel([jp] { return jp->slot->state().gen != jp->cur.gen; });
+    else
+      j.renderer->set_cancel({});
     converged = j.renderer->pass(&ps);
   } catch (const std::exception& e) {
     // A corrupt brick or a device failure fails this frame; the session waits for the next update.
@@ -248,6 +255,11 @@ void RenderService::step(Stream& j) {
   }
   double ms = ms_since(t0);
   account(ps, ms);
+  if (ps.cancelled) {
+    j.skipped++;
+    metrics_.frames_skipped++;
+    return;
+  }
   j.working_set_bytes = ps.working_set_bytes;
   j.passes++;
   bool done = converged || j.passes >= j.limit;
@@ -255,7 +267,9 @@ void RenderService::step(Stream& j) {
   bool stale = j.slot->state().gen != j.cur.gen;
   auto sink = j.slot->sink();
   // Skip a pass nobody will see: the client is behind, or a newer update already cancelled it.
-  if ((!done && (stale || (sink && sink->congested()))) || (done && stale && j.mode == Stream::Mode::Moving)) {
+  // A moving frame that a newer update overtook is still sent: it is the newest picture there is,
+  // and encoding is off this thread.
+  if (!done && (stale || (sink && sink->congested()))) {
     j.skipped++;
     metrics_.frames_skipped++;
     return;
@@ -353,7 +367,10 @@ void RenderService::loop() {
         // Renderers die on the thread that owns them. A closed session's renderer joins the
         // idle ones (at most kMaxIdleHttpRenderers): it keeps the device's shared brick pool, and
         // with it the bricks the session loaded, warm for the next session on the dataset.
-        if (j->renderer) release_http_renderer(j->renderer_dataset, std::move(j->renderer));
+        if (j->renderer) {
+          j->renderer->set_cancel({});  // its hook reads the session
+          release_http_renderer(j->renderer_dataset, std::move(j->renderer));
+        }
       } else {
         (st.gen != j->cur.gen ? fresh : rest).push_back(j.get());
       }

@@ -3,6 +3,7 @@
 // converged, read the picture after each pass. No Vulkan or network types here.
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -80,6 +81,7 @@ struct PassStats {
   uint64_t working_set_bricks = 0, working_set_bytes = 0;
   uint64_t cache_hits = 0, cache_misses = 0;
   uint64_t rays_finished = 0, samples = 0;
+  bool cancelled = false;  // stopped part-way by the cancel hook: its picture is not whole
   nlohmann::json to_json() const;
   void accumulate(const PassStats& o);  // sums times and counts; working set takes the max
 };
@@ -112,6 +114,10 @@ class FrameRenderer {
   // pass now would show what the last one did. Schedulers of several renderers on one thread
   // pass over such a renderer instead of waiting for it.
   virtual bool refine_ready() const { return true; }
+  // Asked between parts of a pass: true stops the pass there (PassStats::cancelled; the
+  // picture is then not whole, and the next pass starts the frame's rays afresh). A scheduler
+  // drops a frame that a newer update made stale this way instead of finishing its pass.
+  virtual void set_cancel(std::function<bool()> cancelled) { (void)cancelled; }
 };
 
 std::unique_ptr<FrameRenderer> make_renderer(std::shared_ptr<BrickSource> src,

@@ -244,7 +244,7 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
   image_dirty_ = layers_dirty_ = true;
 }
 
-void VulkanRenderer::record_raycast(uint32_t flags, int rw, int rh) {
+bool VulkanRenderer::record_raycast(uint32_t flags, int rw, int rh) {
   bool fresh = (flags & gpu::FRAME_FRESH) != 0;
   VkPipeline pipe = ctx_.pipelines().get(pipeline_key(flags));
   uint32_t wg = wg_x_ * wg_y_;
@@ -255,31 +255,77 @@ void VulkanRenderer::record_raycast(uint32_t flags, int rw, int rh) {
   VkPipeline pipe_empty = by_tiles && tiles_empty_ > 0 ? ctx_.pipelines().get_if_ready(pipeline_key(flags | gpu::FRAME_EMPTY)) : VK_NULL_HANDLE;
   uint32_t live_tiles = pipe_empty ? tiles_live_ : tiles_live_ + tiles_empty_;
 
-  ctx_.run_once([&](VkCommandBuffer cb) {
+  // The pass as 1D or 2D dispatches: (pipeline, base workgroup of the list, workgroups).
+  struct Part {
+    VkPipeline pipe;
+    uint32_t base, groups;
+  };
+  std::vector<Part> parts;
+  bool grid = !by_tiles && fresh;  // a first pass on another workgroup shape: one 2D dispatch
+  if (by_tiles) {
+    if (live_tiles > 0) parts.push_back({pipe, 0, live_tiles});
+    if (pipe_empty) parts.push_back({pipe_empty, tiles_live_, tiles_empty_});
+  } else if (!fresh && listed_ > 0) {
+    parts.push_back({pipe, 0, (listed_ + wg - 1) / wg});
+  }
+  // With a cancel hook the marching part is cut in pieces, each its own submission, so that a
+  // pass a newer update made stale stops within a fraction of its time.
+  constexpr uint32_t kPieces = 8;
+  if (cancel_ && !parts.empty() && parts[0].groups >= 2 * kPieces) {
+    Part whole = parts[0];
+    std::vector<Part> cut;
+    uint32_t per = (whole.groups + kPieces - 1) / kPieces;
+    for (uint32_t b = 0; b < whole.groups; b += per) cut.push_back({whole.pipe, whole.base + b, std::min(per, whole.groups - b)});
+    cut.insert(cut.end(), parts.begin() + 1, parts.end());
+    parts.swap(cut);
+  }
+
+  auto dispatch = [&](VkCommandBuffer cb, const Part& part) {
+    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, part.pipe);
+    vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_, 0, 1, &dset_, 0, nullptr);
+    gpu::RaycastPush push{part.base};
+    vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+    vkCmdDispatch(cb, part.groups, 1, 1);
+  };
+  auto begin_pass = [&](VkCommandBuffer cb) {
     vkCmdFillBuffer(cb, hash_.get(), 0, VK_WHOLE_SIZE, 0);
     vkCmdFillBuffer(cb, counters_.get(), 0, VK_WHOLE_SIZE, 0);
     vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
                        VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
                        VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT);
-    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
-    vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_, 0, 1, &dset_, 0, nullptr);
-    gpu::RaycastPush push{0};
-    vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
-    if (by_tiles) {
-      if (live_tiles > 0) vkCmdDispatch(cb, live_tiles, 1, 1);
-      if (pipe_empty) {
-        vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe_empty);
-        push.tile_base = tiles_live_;
-        vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
-        vkCmdDispatch(cb, tiles_empty_, 1, 1);
-      }
-    } else if (fresh)
-      vkCmdDispatch(cb, (uint32_t(rw) + wg_x_ - 1) / wg_x_, (uint32_t(rh) + wg_y_ - 1) / wg_y_, 1);
-    else if (listed_ > 0)
-      vkCmdDispatch(cb, (listed_ + wg - 1) / wg, 1, 1);
+  };
+  auto end_pass = [&](VkCommandBuffer cb) {
     vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
                        VK_ACCESS_HOST_READ_BIT);
-  });
+  };
+
+  if (!cancel_ || parts.size() <= 1) {
+    ctx_.run_once([&](VkCommandBuffer cb) {
+      begin_pass(cb);
+      if (grid) {
+        vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
+        vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_, 0, 1, &dset_, 0, nullptr);
+        gpu::RaycastPush push{0};
+        vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+        vkCmdDispatch(cb, (uint32_t(rw) + wg_x_ - 1) / wg_x_, (uint32_t(rh) + wg_y_ - 1) / wg_y_, 1);
+      }
+      for (const Part& part : parts) dispatch(cb, part);
+      end_pass(cb);
+    });
+    return true;
+  }
+  for (size_t k = 0; k < parts.size(); ++k) {
+    if (k > 0 && cancel_()) return false;
+    ctx_.run_once([&](VkCommandBuffer cb) {
+      if (k == 0) begin_pass(cb);
+      else  // the pieces share the pass's counters, hash table and ray list
+        vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                           VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+      dispatch(cb, parts[k]);
+      if (k + 1 == parts.size()) end_pass(cb);
+    });
+  }
+  return true;
 }
 
 bool VulkanRenderer::pass(PassStats* stats) {
@@ -328,8 +374,19 @@ bool VulkanRenderer::pass(PassStats* stats) {
   }
   write_uniforms(rw, rh);
   auto t_ray = Clock::now();
-  record_raycast(flags, rw, rh);
+  bool whole = record_raycast(flags, rw, rh);
   ps.raycast_ms = ms_since(t_ray);
+  if (!whole) {
+    // Stopped part-way: the rays' state is partly this pass's, so the next pass starts afresh.
+    ps.cancelled = true;
+    reset_rays_ = true;
+    first_pass_ = true;
+    listed_ = 0;
+    image_dirty_ = layers_dirty_ = true;
+    ps.total_ms = ms_since(t_total);
+    if (stats) *stats = ps;
+    return false;
+  }
   last_raycast_ms_ = ps.raycast_ms;
   reset_rays_ = preview;  // the full-size pass after a preview starts its rays afresh
   rw_ = rw;

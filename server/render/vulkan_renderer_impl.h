@@ -65,6 +65,7 @@ class VulkanRenderer final : public FrameRenderer {
   const std::vector<float>& lod_layer() const override;
   const std::vector<float>& class_layer() const override;
   const BrickSource& source() const override { return *src_; }
+  void set_cancel(std::function<bool()> cancelled) override { cancel_ = std::move(cancelled); }
   bool refine_ready() const override { return !pager_ || pager_->ready() > 0 || pager_->idle(); }
 
  private:
@@ -106,7 +107,8 @@ class VulkanRenderer final : public FrameRenderer {
   double lod_param() const;
   uint32_t frame_flags() const;
   vk::PipelineKey pipeline_key(uint32_t flags) const;
-  void record_raycast(uint32_t flags, int rw, int rh);
+  // Records and runs the pass's dispatches; false when the cancel hook stopped it part-way.
+  bool record_raycast(uint32_t flags, int rw, int rh);
   uint32_t* pages() const { return pages_.as<uint32_t>(); }
 
   std::shared_ptr<BrickSource> src_;
@@ -158,6 +160,7 @@ class VulkanRenderer final : public FrameRenderer {
   uint64_t pending_mark_ = 0;      // use mark of the last pass that asked for bricks
   bool first_pass_ = true;         // the next pass is its frame's first
   double last_raycast_ms_ = 0;
+  std::function<bool()> cancel_;   // set_cancel: asked between the parts of a pass
   CacheStats cache_seen_;          // the source's and the pager's figures at the last pass
   PagerStats pager_seen_;
   uint32_t pass_counter_ = 0;
