@@ -91,9 +91,13 @@ GLP_CONST(uint, CELL_RADIUS_MAX, 15u);
 // starts each ray at its tile's start and ends it at its end).
 GLP_CONST(uint, RAY_TILE, 8u);
 
+// Per level: its layout and where the frame samples it (rendering model section 12, written by
+// the host from render/level_choice.h, so that the shader picks the level the reference does).
 struct LevelInfo {
-  ivec4 dims;   // voxels per axis, w unused
+  ivec4 dims;   // voxels per axis, w the stride exponent e: samples of this level lie at k = 0 mod 2^e
   ivec4 grid;   // bricks per axis, w = page-table offset of the level
+  vec4 lod;     // x: the t from which the rule picks this level (0 for level 0; +inf never),
+                // y: the t where it stops picking it (+inf for the last); zw unused
 };
 
 struct FrameUniforms {
@@ -102,7 +106,7 @@ struct FrameUniforms {
   vec4 right;      // xyz r, w aspect W/H
   vec4 up;         // xyz u, w orthographic view height
   vec4 half_size;  // xyz half of the world box, w reference step delta
-  vec4 params;     // x step (finest voxels), y ert, z LOD factor f/s0 (perspective) or lod (ortho), w unused
+  vec4 params;     // x step (finest voxels), y ert, zw unused
   vec4 value_map;  // x, y: s = texel*x + y; z: gradient threshold (in texel units); w unused
   vec4 pool_inv;   // xyz 1 / atlas texel dims, w unused
   ivec4 pool_slots;// slots per atlas axis, w slot edge (b + 2g)
@@ -118,10 +122,11 @@ struct RayState {
   uint k;          // index of the next sample: t_k = t0 + (k + 0.5) * Delta
   uint flags;      // RAY_*
   float depth;     // where A first reached 0.5 (valid with RAY_HAS_DEPTH)
-  float lod_sum;   // sum of levels sampled so far
+  float lod_sum;   // sum of the levels of the samples that met non-zero opacity so far
   uint samples;    // samples taken so far
   float t_end;     // where the ray ends: its box exit, or earlier its tile's range end (first pass)
-  uint pad1, pad2;
+  uint lod_samples;  // samples counted in lod_sum: those that met non-zero opacity
+  uint pad2;
 };
 
 // Push constants of the raycast: where in tile_list a first pass's dispatch starts.
@@ -137,12 +142,14 @@ struct Counters {
 };
 
 #ifdef __cplusplus
-static_assert(sizeof(LevelInfo) == 32);
-static_assert(sizeof(FrameUniforms) == 12 * 16 + MAX_LEVELS * 32);
+static_assert(sizeof(LevelInfo) == 48);
+static_assert(offsetof(LevelInfo, lod) == 32);
+static_assert(sizeof(FrameUniforms) == 12 * 16 + MAX_LEVELS * 48);
 static_assert(offsetof(FrameUniforms, levels) == 12 * 16);
 static_assert(offsetof(FrameUniforms, image) == 9 * 16);
 static_assert(sizeof(RayState) == 48);
-static_assert(offsetof(RayState, k) == 16 && offsetof(RayState, samples) == 32 && offsetof(RayState, t_end) == 36);
+static_assert(offsetof(RayState, k) == 16 && offsetof(RayState, samples) == 32 && offsetof(RayState, t_end) == 36 &&
+              offsetof(RayState, lod_samples) == 40);
 static_assert(sizeof(Counters) == 16);
 static_assert(sizeof(RaycastPush) == 4);
 }  // namespace gridleap::gpu

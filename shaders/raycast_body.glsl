@@ -76,22 +76,51 @@ RayState load_ray(uint idx) {
   RayState r;
   r.color = uintBitsToFloat(a);
   r.k = b.x; r.flags = b.y; r.depth = uintBitsToFloat(b.z); r.lod_sum = uintBitsToFloat(b.w);
-  r.samples = c.x; r.t_end = uintBitsToFloat(c.y); r.pad1 = c.z; r.pad2 = c.w;
+  r.samples = c.x; r.t_end = uintBitsToFloat(c.y); r.lod_samples = c.z; r.pad2 = c.w;
   return r;
 }
 
 void store_ray(uint idx, RayState r) {
   rays4[3u * idx] = floatBitsToUint(r.color);
   rays4[3u * idx + 1u] = uvec4(r.k, r.flags, floatBitsToUint(r.depth), floatBitsToUint(r.lod_sum));
-  rays4[3u * idx + 2u] = uvec4(r.samples, floatBitsToUint(r.t_end), r.pad1, r.pad2);
+  rays4[3u * idx + 2u] = uvec4(r.samples, floatBitsToUint(r.t_end), r.lod_samples, r.pad2);
 }
 
-// Level for at most pixel_error pixels of error at depth t: floor(log2(f * t / s0)), or the
-// orthographic one; level 0 for full-resolution frames.
+// ---- level of detail (rendering model section 12; the host's table: render/level_choice.h) ----
+// The level the rule gives at distance t: the coarsest whose reference step is at most
+// pixel_error pixels there. The host writes from which t each level applies (orthographic
+// frames: 0 or never), so sources whose levels are not 2^L apart choose as the reference does.
 int level_at(float t) {
   if ((FRAME_FLAGS & FRAME_FULL_RES) != 0u) return 0;
-  float lf = (FRAME_FLAGS & FRAME_ORTHO) != 0u ? fr.params.z : floor(log2(max(fr.params.z * t, 1e-30)));
-  return clamp(int(lf), 0, int(LEVELS) - 1);
+  int L = 0;
+  for (int q = 1; q < int(LEVELS); ++q)
+    if (t >= fr.levels[q].lod.x) L = q;
+  return L;
+}
+
+// Where level L stops being the rule's choice along the ray: bricks and leaps end there.
+float level_until(int L) { return fr.levels[L].lod.y; }
+
+// The stride exponent e of level L: its samples lie at the k that are multiples of 2^e.
+uint level_stride_log2(int L) { return uint(fr.levels[L].dims.w); }
+
+uint align_up(uint k, uint e) { return ((k + (1u << e) - 1u) >> e) << e; }
+
+// Moves k to the ray's first sample at or past it, the first k' >= k that is a multiple of 2^e
+// of the level at t_k' (LevelChoice::next_sample), and returns that level: a leap or brick
+// boundary never shifts the samples of a coarse level, so the frame takes the reference's samples.
+int settle_sample(inout uint k, float t0, float Delta) {
+  int L = level_at(t0 + (float(k) + 0.5) * Delta);
+  if ((FRAME_FLAGS & FRAME_FULL_RES) != 0u) return L;
+  for (int i = 0; i < int(LEVELS); ++i) {
+    uint ka = align_up(k, level_stride_log2(L));
+    if (ka == k) break;
+    k = ka;
+    int L2 = level_at(t0 + (float(k) + 0.5) * Delta);
+    if (L2 == L) break;
+    L = L2;
+  }
+  return L;
 }
 
 // The index of the first sample past t (at least one past k): where a leap lands.
@@ -134,7 +163,7 @@ void main() {
     RayState st;
     if ((fflags & FRAME_FRESH) != 0u) {
       st.color = vec4(0.0); st.k = 0u; st.flags = 0u; st.depth = 0.0; st.lod_sum = 0.0; st.samples = 0u;
-      st.t_end = 0.0; st.pad1 = 0u; st.pad2 = 0u;
+      st.t_end = 0.0; st.lod_samples = 0u; st.pad2 = 0u;
     } else {
       st = load_ray(idx);
     }
@@ -142,6 +171,7 @@ void main() {
     vec4 acc = st.color;
     float depth = st.depth;
     float lod_sum = st.lod_sum;
+    uint lod_n = st.lod_samples;
     uint nsamp = st.samples;
     const int nl = int(LEVELS);
     bool missed = false;
@@ -221,7 +251,7 @@ void main() {
           int L = level_at(tk);
           ivec3 bk = brick_at(L, u);
           uint pi = page_index(L, bk);
-          float texit = brick_exit(L, bk, ou, du);
+          float texit = min(brick_exit(L, bk, ou, du), level_until(L));
           // Requests: the wanted brick (to the first-miss half on the ray's first miss, else to
           // the shared half unless it was the last one asked), then under greedy each missing
           // coarser brick on the way to the finest resident one. One call site: on lavapipe
@@ -233,7 +263,7 @@ void main() {
           if (!missed) {
             missed = true;
             resume.color = acc; resume.k = k; resume.flags = flags;
-            resume.depth = depth; resume.lod_sum = lod_sum; resume.samples = nsamp;
+            resume.depth = depth; resume.lod_sum = lod_sum; resume.lod_samples = lod_n; resume.samples = nsamp;
           }
           // The finest coarser level that is on the GPU (the coarsest always is).
           int Ls;
@@ -286,17 +316,17 @@ void main() {
         float texit;
         bool end = false;
         for (;;) {
+          L = settle_sample(k, t0, Delta);
           float tk = t0 + (float(k) + 0.5) * Delta;
           if (tk >= t1 || acc.a >= ert) {
             end = true;
             break;
           }
           vec3 u = ou + tk * du;
-          L = level_at(tk);
           bk = brick_at(L, u);
           pi = page_index(L, bk);
           w = page[pi];
-          texit = brick_exit(L, bk, ou, du);
+          texit = min(brick_exit(L, bk, ou, du), level_until(L));
           wf = w & PT_FLAG_MASK;
           if (forced || (wf != PT_EMPTY && wf != PT_EMPTY_TREE)) break;
           flags |= RAY_LEAPT;
@@ -327,7 +357,8 @@ void main() {
                               float(slot / sxy)) * float(ps.w);
         vec3 n = vec3(fr.levels[Ls].dims.xyz);
         vec3 bo = vec3(bks) * float(b);
-        uint m = 1u << uint(Ls);
+        uint es = level_stride_log2(Ls);
+        uint m = 1u << es;
         float fb = float(b);
         const uint cb = BRICK / CELL;
         uint cell_base = slot * ((cb * cb * cb * CELL_BITS + 31u) / 32u);
@@ -366,7 +397,7 @@ void main() {
                                     dpos.z ? ch.z == int(cb) : cl.z == 0);
             tc = mix(tc, vec3(3.0e38), bvec3(uvec3(open_face) | uvec3(lessThan(abs(du), vec3(1e-30)))));
             float tcell = min(min(tc.x, min(tc.y, tc.z)), min(tend, t1));
-            k = sample_past(k, tcell, t0, Delta);
+            k = align_up(sample_past(k, tcell, t0, Delta), es);
             flags |= RAY_LEAPT;
             continue;
           }
@@ -374,15 +405,16 @@ void main() {
           float s = clamp(texel * fr.value_map.x + fr.value_map.y, 0.0, 1.0);
           vec4 c4 = tf_lookup(s);
           nsamp += 1u;
-          lod_sum += float(Ls);
           if (c4.a > 0.0) {
             flags |= RAY_SAMPLED;
+            lod_sum += float(Ls);
+            lod_n += 1u;
             // The table holds opacity already corrected for Delta (model section 3); coarse
-            // levels step 2^L times further: (1 - a)^(2^L) by squaring, in a loop whose trip count
-            // is the same for every lane (a pow costs every lane its log and exp).
+            // levels step 2^e times further: (1 - a)^(2^e) by squaring, in a loop whose trip count
+            // is the same for every lane (a pow costs every lane its log and exp). e <= L.
             float keep = 1.0 - min(c4.a, 1.0);
             for (int q = 0; q < nl - 1; ++q)
-              if (q < Ls) keep *= keep;
+              if (q < int(es)) keep *= keep;
             float alpha = 1.0 - keep;
             vec3 rgb = c4.rgb;
             if (shading) {
@@ -419,7 +451,8 @@ void main() {
     uint cls = (flags & RAY_SATURATED) != 0u ? CLASS_SATURATED
              : (flags & RAY_SAMPLED) != 0u ? CLASS_DENSE
              : ((flags & RAY_LEAPT) != 0u || nsamp > 0u) ? CLASS_EMPTY : CLASS_NONE;
-    float mean_lod = nsamp > 0u ? lod_sum / float(nsamp) : 0.0;
+    // The mean level of the samples that met non-zero opacity: the level of what the pixel shows.
+    float mean_lod = lod_n > 0u ? lod_sum / float(lod_n) : 0.0;
     vec4 outc = acc;
     if ((fflags & FRAME_DEBUG_CLASS) != 0u) {
       outc = cls == CLASS_EMPTY ? vec4(0, 1, 0, 1) : cls == CLASS_SATURATED ? vec4(0, 0, 1, 1)
@@ -428,7 +461,7 @@ void main() {
       // Level 0 white (as the reference renderer paints it), through yellow to red at the
       // coarsest level.
       float f = nl > 1 ? mean_lod / float(nl - 1) : 0.0;
-      outc = nsamp > 0u ? vec4(1.0, clamp(1.0 - f, 0.0, 1.0), clamp(1.0 - 2.0 * f, 0.0, 1.0), 1.0) : vec4(0);
+      outc = lod_n > 0u ? vec4(1.0, clamp(1.0 - f, 0.0, 1.0), clamp(1.0 - 2.0 * f, 0.0, 1.0), 1.0) : vec4(0);
     }
     out_color[idx] = outc;
     out_layers[idx] = vec4((flags & RAY_HAS_DEPTH) != 0u ? depth : uintBitsToFloat(0x7F800000u),

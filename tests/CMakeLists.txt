@@ -23,6 +23,12 @@ endforeach()
 target_include_directories(test_render PRIVATE ${GRIDLEAP_ROOT}/shaders)
 gtest_discover_tests(test_render DISCOVERY_TIMEOUT 60 TEST_SUFFIX .atlas TEST_FILTER "Vulkan*"
   PROPERTIES TIMEOUT 600 ENVIRONMENT "GRIDLEAP_TEST_POOL_LAYOUT=atlas")
+# The shader faults of tests/mutation/run.py, each shown to fail a named test (docs/testing.md):
+# mutated copies of the texel-buffer shader loaded through GRIDLEAP_VK_SPV, no rebuild.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME mutation_shaders
+         COMMAND Python3::Interpreter ${GRIDLEAP_ROOT}/tests/mutation/run.py --build ${CMAKE_BINARY_DIR})
+set_tests_properties(mutation_shaders PROPERTIES TIMEOUT 900)
 # The CLI tests write their bad inputs with the store's format libraries (libtiff, zlib).
 gridleap_test_dir(cli gridleap_core gridleap_store)
 

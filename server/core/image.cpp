@@ -34,4 +34,23 @@ double psnr_rgb8(const ImageRGBA& a, const ImageRGBA& b) {
   return 10.0 * std::log10(255.0 * 255.0 / mse);
 }
 
+double psnr_rgb8_covered(const ImageRGBA& a, const ImageRGBA& b, size_t* covered) {
+  GL_CHECK(a.width == b.width && a.height == b.height);
+  const float black[3] = {0, 0, 0};
+  auto x = to_rgb8(a, black), y = to_rgb8(b, black);
+  double se = 0;
+  size_t n = 0;
+  for (size_t i = 0; i < size_t(a.width) * size_t(a.height); ++i) {
+    if (!(a.rgba[4 * i + 3] > 0.0f) && !(b.rgba[4 * i + 3] > 0.0f)) continue;
+    ++n;
+    for (size_t c = 0; c < 3; ++c) {
+      double d = double(x[3 * i + c]) - double(y[3 * i + c]);
+      se += d * d;
+    }
+  }
+  if (covered) *covered = n;
+  if (se == 0) return std::numeric_limits<double>::infinity();
+  return 10.0 * std::log10(255.0 * 255.0 / (se / double(3 * n)));
+}
+
 }  // namespace gridleap

@@ -20,5 +20,9 @@ std::vector<uint8_t> to_rgb8(const ImageRGBA& img, const float background[3]);
 
 // PSNR in dB over the 8-bit composited images (background black); inf when identical.
 double psnr_rgb8(const ImageRGBA& a, const ImageRGBA& b);
+// The same over the pixels the volume covers, those where either image has A > 0: the black
+// around the volume agrees trivially and would dilute a difference. *covered (if given) gets
+// their count; inf when they agree exactly (or none is covered).
+double psnr_rgb8_covered(const ImageRGBA& a, const ImageRGBA& b, size_t* covered = nullptr);
 
 }  // namespace gridleap

@@ -14,6 +14,7 @@
 #include "core/error.h"
 #include "core/thread_pool.h"
 #include "core/volume.h"
+#include "render/level_choice.h"
 
 namespace gridleap {
 namespace {
@@ -32,19 +33,28 @@ double ms_since(Clock::time_point t0) {
 }
 
 struct Brick {
-  std::vector<float> v;  // (b + 2g)^3 level-0 values, x fastest
+  std::vector<float> v;  // (b + 2g)^3 values of one level, x fastest
 };
 using BrickPtr = std::shared_ptr<const Brick>;
 
-// Level-0 render bricks read on demand, shared by the row workers, bounded in bytes (LRU).
+// Render bricks of every level read on demand, shared by the row workers, bounded in bytes (LRU).
 // A brick being read by one worker is waited for by the others rather than read twice.
 class BrickCache {
  public:
   BrickCache(std::shared_ptr<BrickSource> src, int b, uint64_t max_bytes)
       : src_(std::move(src)), b_(b), edge_(b + 2 * kGhost) {
     const auto& info = src_->info();
-    dims_ = info.dims;
-    grid_ = brick_grid(dims_, b);
+    uint64_t offset = 0;
+    for (const LevelDesc& l : info.levels) {
+      Dims3 g = brick_grid(l.dims, b);
+      grids_.push_back(g);
+      offsets_.push_back(offset);
+      offset += uint64_t(g[0] * g[1] * g[2]);
+    }
+    if (grids_.empty()) {  // a source without a level table: level 0 only
+      grids_.push_back(brick_grid(info.dims, b));
+      offsets_.push_back(0);
+    }
     brick_bytes_ = uint64_t(edge_) * edge_ * edge_ * sizeof(float);
     max_entries_ = std::max<uint64_t>(1, max_bytes / brick_bytes_);
   }
@@ -53,8 +63,9 @@ class BrickCache {
   int edge() const { return edge_; }
   uint64_t brick_bytes() const { return brick_bytes_; }
 
-  BrickPtr get(int64_t bx, int64_t by, int64_t bz) {
-    uint64_t key = uint64_t(bx + grid_[0] * (by + grid_[1] * bz));
+  BrickPtr get(int level, int64_t bx, int64_t by, int64_t bz) {
+    const Dims3& g = grids_[size_t(level)];
+    uint64_t key = offsets_[size_t(level)] + uint64_t(bx + g[0] * (by + g[1] * bz));
     std::promise<BrickPtr> prom;
     std::shared_future<BrickPtr> fut;
     uint64_t id = 0;
@@ -84,7 +95,7 @@ class BrickCache {
         const auto& info = src_->info();
         size_t n = size_t(edge_) * edge_ * edge_;
         std::vector<uint8_t> raw(n * dtype_size(info.dtype));
-        src_->read_brick(0, {bx, by, bz}, b_, kGhost, raw.data());
+        src_->read_brick(level, {bx, by, bz}, b_, kGhost, raw.data());
         br->v.resize(n);
         for (size_t i = 0; i < n; ++i) br->v[i] = float(load_voxel(raw.data(), info.dtype, i));
         prom.set_value(std::move(br));
@@ -119,7 +130,8 @@ class BrickCache {
   };
   std::shared_ptr<BrickSource> src_;
   int b_, edge_;
-  Dims3 dims_{}, grid_{};
+  std::vector<Dims3> grids_;
+  std::vector<uint64_t> offsets_;  // first key of each level
   uint64_t brick_bytes_ = 0, max_entries_ = 1;
   std::mutex mu_;
   std::unordered_map<uint64_t, Entry> map_;
@@ -128,13 +140,21 @@ class BrickCache {
   uint64_t loaded_ = 0, next_id_ = 0;
 };
 
-// Reconstruction of level 0 for one worker: remembers the brick it last used.
+// Reconstruction of one level at a time for one worker: remembers the brick it last used.
 class Sampler {
  public:
   Sampler(BrickCache& cache, const Dims3& dims) : cache_(cache), b_(cache.brick()),
                                                   e_(cache.edge()) {
-    for (int a = 0; a < 3; ++a) nmax_[a] = double(dims[a] - 1);
+    set_level(0, dims);
     while ((1 << shift_) < b_) ++shift_;  // b is a power of two
+  }
+
+  // Samples level `level` (of voxel counts `dims`) from now on.
+  void set_level(int level, const Dims3& dims) {
+    if (level == level_ && cur_) return;
+    level_ = level;
+    for (int a = 0; a < 3; ++a) nmax_[a] = double(dims[a] - 1);
+    cur_.reset();
   }
 
   // Makes the brick holding voxel floor(clamp(c)) current; returns the clamped c.
@@ -146,7 +166,7 @@ class Sampler {
       bi[a] = int64_t(cc[a]) >> shift_;  // cc >= 0: truncation is floor
     }
     if (!cur_ || bi[0] != cur_idx_[0] || bi[1] != cur_idx_[1] || bi[2] != cur_idx_[2]) {
-      cur_ = cache_.get(bi[0], bi[1], bi[2]);
+      cur_ = cache_.get(level_, bi[0], bi[1], bi[2]);
       for (int a = 0; a < 3; ++a) {
         cur_idx_[a] = bi[a];
         origin_[a] = bi[a] * b_ - kGhost;
@@ -183,7 +203,7 @@ class Sampler {
 
  private:
   BrickCache& cache_;
-  int b_, e_, shift_ = 0;
+  int b_, e_, shift_ = 0, level_ = 0;
   double nmax_[3];
   BrickPtr cur_;
   int64_t cur_idx_[3] = {-1, -1, -1};
@@ -211,6 +231,16 @@ std::array<double, N - 1> piecewise(const std::vector<std::array<double, N>>& pt
   }
   for (size_t k = 1; k < N; ++k) out[k - 1] = (*p)[k];
   return out;
+}
+
+// The lod debug view's colour of a mean level (the Vulkan renderer's): level 0 white, through
+// yellow to red at the coarsest level.
+void lod_colour(float mean_lod, int levels, float* out) {
+  float f = levels > 1 ? mean_lod / float(levels - 1) : 0.0f;
+  out[0] = 1.0f;
+  out[1] = std::clamp(1.0f - f, 0.0f, 1.0f);
+  out[2] = std::clamp(1.0f - 2.0f * f, 0.0f, 1.0f);
+  out[3] = 1.0f;
 }
 
 void validate_params(const FrameParams& p) {
@@ -253,6 +283,7 @@ class ReferenceRenderer final : public FrameRenderer {
     tf_ = tf;
     params_ = p;
     range_ = tf.effective_range(src_->info().value_range);
+    levels_ = std::make_unique<LevelChoice>(src_->info(), cam, p);
     done_ = false;
     started_ = true;
   }
@@ -331,24 +362,43 @@ class ReferenceRenderer final : public FrameRenderer {
     t0 = std::max(t0, 0.0);
     if (!(t1 > t0)) return 0;
 
-    const auto& dims = src_->info().dims;
-    const glm::dvec3 n{double(dims[0]), double(dims[1]), double(dims[2])};
+    const SourceInfo& info = src_->info();
     const double delta_step = params_.step * geo_.delta;  // Δ
-    const double rel = params_.step;                       // Δ/δ
     // "1e-6 of the value range": the dataset's range, whatever window the TF shows.
     const auto& vr = src_->info().value_range;
     const double grad_eps = 1e-6 * std::abs(vr[1] - vr[0]);
-    // Voxel units to world units per axis: a voxel of axis a is 2·half_a/n_a wide.
-    const glm::dvec3 to_world = n / (2.0 * h);
     const glm::dvec3 l = -d;  // head light: l = h = -direction
-    const glm::dvec3 c_at0 = (o + h) / (2.0 * h) * n - 0.5, c_per_t = d / (2.0 * h) * n;
     double C[3] = {0, 0, 0}, A = 0;
     float depth = std::numeric_limits<float>::infinity();
     bool dense = false, saturated = false;
-    uint64_t k = 0;
-    for (;; ++k) {
-      double t = t0 + (double(k) + 0.5) * delta_step;
+    uint64_t taken = 0;
+    // The level of detail of each sample and where the samples lie: render/level_choice.h.
+    const LevelChoice& lc = *levels_;
+    auto t_of = [&](uint64_t q) { return t0 + (double(q) + 0.5) * delta_step; };
+    double lod_sum = 0;
+    uint64_t lod_n = 0;
+    int cur_level = -1;
+    glm::dvec3 n, to_world, c_at0, c_per_t;
+    double rel = 0;  // the sample spacing over δ
+    for (uint64_t k = 0;;) {
+      int L = 0;
+      k = lc.next_sample(k, t_of, &L);
+      const double t = t_of(k);
       if (!(t < t1)) break;
+      const uint64_t stride = uint64_t(1) << lc.stride_log2(L);
+      if (L != cur_level) {
+        cur_level = L;
+        const Dims3& dims = L < int(info.levels.size()) ? info.levels[size_t(L)].dims : info.dims;
+        n = {double(dims[0]), double(dims[1]), double(dims[2])};
+        // Voxel units to world units per axis: a voxel of axis a is 2·half_a/n_a wide.
+        to_world = n / (2.0 * h);
+        c_at0 = (o + h) / (2.0 * h) * n - 0.5;
+        c_per_t = d / (2.0 * h) * n;
+        rel = params_.step * double(stride);
+        sm.set_level(L, dims);
+      }
+      k += stride;
+      ++taken;
       // c = u·n − 0.5 with u = (o + t·d + h)/(2h), as one affine function of t.
       glm::dvec3 c = c_at0 + t * c_per_t;
       glm::dvec3 cc = sm.bind(c);
@@ -356,6 +406,8 @@ class ReferenceRenderer final : public FrameRenderer {
       double a = piecewise(tf_.opacity, s)[0];
       if (a <= 0) continue;
       dense = true;
+      lod_sum += L;
+      ++lod_n;
       double alpha = a >= 1 ? 1.0 : 1.0 - std::pow(1.0 - a, rel);
       auto rgb = piecewise(tf_.colors, s);
       if (params_.shading) {
@@ -381,13 +433,15 @@ class ReferenceRenderer final : public FrameRenderer {
       if (A >= 0.5 && std::isinf(depth)) depth = float(t);
       if (A >= params_.ert) {
         saturated = true;
-        ++k;
         break;
       }
     }
     size_t idx = size_t(py) * W + px;
     depth_[idx] = depth;
-    class_[idx] = k == 0 ? 0.0f : saturated ? 2.0f : dense ? 3.0f : 1.0f;
+    // The mean level of the samples that met non-zero opacity, as the Vulkan renderer's layer.
+    const float mean_lod = lod_n > 0 ? float(lod_sum / double(lod_n)) : 0.0f;
+    lod_[idx] = mean_lod;
+    class_[idx] = taken == 0 ? 0.0f : saturated ? 2.0f : dense ? 3.0f : 1.0f;
     float* out = image_.px(px, py);
     switch (params_.debug) {
       case DebugView::None:
@@ -399,17 +453,17 @@ class ReferenceRenderer final : public FrameRenderer {
         break;
       }
       case DebugView::Lod:
-        // Every sample is level 0: the lod view's colour for level 0 (white) where sampled.
-        if (k > 0) out[0] = out[1] = out[2] = out[3] = 1.0f;
+        if (lod_n > 0) lod_colour(mean_lod, lc.levels(), out);
         break;
     }
-    return k;
+    return taken;
   }
 
   std::shared_ptr<BrickSource> src_;
   ThreadPool pool_;
   VolumeGeometry geo_;
   std::unique_ptr<BrickCache> cache_;
+  std::unique_ptr<LevelChoice> levels_;
   Camera cam_;
   TransferFunction tf_;
   FrameParams params_;

@@ -2,6 +2,7 @@
 // Vulkan structs are zero-filled by `T x{sType}`; the rest of their fields are set by name.
 #pragma GCC diagnostic ignored "-Wmissing-field-initializers"
 
+#include "render/level_choice.h"
 #include "render/vulkan_renderer_impl.h"
 
 namespace gridleap::vkr {
@@ -20,13 +21,6 @@ uint32_t VulkanRenderer::frame_flags() const {
   return flags;
 }
 
-double VulkanRenderer::lod_param() const {
-  VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
-  if (cam_.projection == Projection::Orthographic)
-    return std::floor(std::log2(cam_.height * p_.pixel_error / (p_.height * geo.delta)));
-  return 2.0 * std::tan(cam_.fov_y * M_PI / 360.0) * p_.pixel_error / p_.height / geo.delta;
-}
-
 void VulkanRenderer::write_uniforms(int rw, int rh) {
   gpu::FrameUniforms u{};
   CameraFrame cf = camera_frame(cam_);
@@ -37,7 +31,7 @@ void VulkanRenderer::write_uniforms(int rw, int rh) {
   u.right = {float(cf.r.x), float(cf.r.y), float(cf.r.z), float(double(p_.width) / p_.height)};
   u.up = {float(cf.u.x), float(cf.u.y), float(cf.u.z), float(cam_.height)};
   u.half_size = {float(geo.half.x), float(geo.half.y), float(geo.half.z), float(geo.delta)};
-  u.params = {float(p_.step), float(p_.ert), float(lod_param()), 0};
+  u.params = {float(p_.step), float(p_.ert), 0, 0};
   auto r = cls_.tf().effective_range(info_.value_range);
   double span = r[1] - r[0];
   double vs = span != 0 ? vf_.scale / span : 0.0, vo = span != 0 ? (vf_.offset - r[0]) / span : 0.0;
@@ -53,10 +47,13 @@ void VulkanRenderer::write_uniforms(int rw, int rh) {
   u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, uint32_t(cb_)};
   uint32_t half = uint32_t(out_w_) * uint32_t(out_h_);
   u.list = {listed_, list_half_ * half, (list_half_ ^ 1u) * half, (uint32_t(rw) + gpu::RAY_TILE - 1) / gpu::RAY_TILE};
+  LevelChoice lc(info_, cam_, p_);
+  GL_CHECK(lc.levels() == layout_.levels());
   for (int L = 0; L < layout_.levels(); ++L) {
     const LevelLayout& l = layout_.level(L);
-    u.levels[L].dims = {int32_t(l.dims[0]), int32_t(l.dims[1]), int32_t(l.dims[2]), 0};
+    u.levels[L].dims = {int32_t(l.dims[0]), int32_t(l.dims[1]), int32_t(l.dims[2]), lc.stride_log2(L)};
     u.levels[L].grid = {int32_t(l.grid[0]), int32_t(l.grid[1]), int32_t(l.grid[2]), int32_t(l.offset)};
+    u.levels[L].lod = {float(lc.from(L)), float(lc.until(L)), 0, 0};
   }
   std::memcpy(uniforms_.mapped(), &u, sizeof(u));
 }
@@ -79,18 +76,11 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
     // The t interval of each level, as the shader's level_at picks them (widened for float
     // rounding: a sample near a boundary may take either level).
     int nl = layout_.levels();
+    LevelChoice lc(info_, cam_, p_);
     sc.level_t.assign(size_t(nl), {1.0, 0.0});
-    double lp = lod_param();
-    if (p_.full_res) {
-      sc.level_t[0] = {0.0, inf};
-    } else if (cam_.projection == Projection::Orthographic) {
-      sc.level_t[size_t(std::clamp(lp, 0.0, double(nl - 1)))] = {0.0, inf};
-    } else {
-      for (int L = 0; L < nl; ++L) {
-        double a = L == 0 ? 0.0 : std::ldexp(1.0, L) / lp * (1 - 1e-3);
-        double z = L == nl - 1 ? inf : std::ldexp(1.0, L + 1) / lp * (1 + 1e-3);
-        sc.level_t[size_t(L)] = {a, z};
-      }
+    for (int L = 0; L < nl; ++L) {
+      double a = lc.from(L), z = lc.until(L);
+      if (a < z) sc.level_t[size_t(L)] = {a * (1 - 1e-3), z * (1 + 1e-3)};
     }
     const uint32_t* cw = cells_.as<uint32_t>();
     sc.cells = [&](uint32_t slot, std::vector<uint8_t>& vis) {

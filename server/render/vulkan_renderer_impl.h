@@ -89,8 +89,6 @@ class VulkanRenderer final : public FrameRenderer {
   size_t raster_index(size_t i) const;
   void write_uniforms(int rw, int rh);
   void write_tile_ranges(int rw, int rh);
-  // FrameUniforms.params.z: the LOD factor f / s0 (perspective) or the level (orthographic).
-  double lod_param() const;
   uint32_t frame_flags() const;
   vk::PipelineKey pipeline_key(uint32_t flags) const;
   void record_raycast(uint32_t flags, int rw, int rh);

@@ -49,13 +49,17 @@ TEST(VulkanRenderer, FullResMatchesModel) {
       Converged c = run_frame(*r, cam, test_tf(), p);
       ASSERT_TRUE(c.converged);
       ImageRGBA ref = reference_render(src, cam, test_tf(), p);
-      EXPECT_GE(psnr_rgb8(naive_render(*src, cam, test_tf(), p), ref), 50.0) << "the two oracles agree";
-      double db = psnr_rgb8(c.last, ref);
-      EXPECT_GE(db, 40.0) << "shading " << shading << " ortho " << (cam.projection == Projection::Orthographic);
+      EXPECT_GE(psnr_rgb8_covered(naive_render(*src, cam, test_tf(), p), ref), 50.0) << "the two oracles agree";
+      size_t covered = 0;
+      double db = psnr_rgb8_covered(c.last, ref, &covered);
+      std::printf("full resolution, shading %d, %s: %.1f dB over %zu covered pixels\n", int(shading),
+                  cam.projection == Projection::Orthographic ? "ortho" : "persp", db, covered);
+      EXPECT_GT(covered, size_t(p.width * p.height / 10));
+      EXPECT_GE(db, kFullResFloorDb) << "shading " << shading << " ortho " << (cam.projection == Projection::Orthographic);
     }
 }
 
-TEST(VulkanRenderer, AdaptiveCloseToModelAndUsesCoarseLevels) {
+TEST(VulkanRenderer, AdaptiveMatchesTheReferencesAdaptiveFrameAndUsesCoarseLevels) {
   auto src = source(false);
   auto r = make_vulkan_renderer(src, vcfg(16));
   for (const Camera& cam : {persp(), ortho()}) {
@@ -63,10 +67,9 @@ TEST(VulkanRenderer, AdaptiveCloseToModelAndUsesCoarseLevels) {
     p.pixel_error = 3;
     Converged c = run_frame(*r, cam, test_tf(), p);
     ASSERT_TRUE(c.converged);
-    FrameParams pf = p;
-    pf.full_res = true;
-    ImageRGBA ref = naive_render(*src, cam, test_tf(), pf);
-    EXPECT_GE(psnr_rgb8(c.last, ref), 30.0);
+    double db = psnr_rgb8_covered(c.last, reference_frame(src, cam, test_tf(), p).image);
+    std::printf("adaptive, pixel error 3, %s: %.1f dB\n", cam.projection == Projection::Orthographic ? "ortho" : "persp", db);
+    EXPECT_GE(db, kAdaptiveFloorDb);
     double max_lod = 0;
     for (float l : r->lod_layer()) max_lod = std::max(max_lod, double(l));
     EXPECT_GT(max_lod, 0.5) << "an adaptive frame this coarse samples levels above 0";
@@ -99,8 +102,8 @@ TEST(VulkanRenderer, SameImageWhateverBricksStrategyPoolAndHash) {
     SCOPED_TRACE("brick " + std::to_string(k.brick) + " pool " + std::to_string(k.pool_mb) + " hash " +
                  std::to_string(k.hash));
     ASSERT_TRUE(c.converged) << c.passes << " passes";
-    EXPECT_GE(psnr_rgb8(c.last, ref), 40.0);
-    if (!images.empty()) EXPECT_GE(psnr_rgb8(c.last, images[0]), 40.0);
+    EXPECT_GE(psnr_rgb8_covered(c.last, ref), kFullResFloorDb);
+    if (!images.empty()) EXPECT_GE(psnr_rgb8_covered(c.last, images[0]), kFullResFloorDb);
     if (k.pool_mb == 1) EXPECT_GT(c.total.bricks_evicted, 0u) << "the pool must be smaller than the working set";
     if (k.hash == 8) EXPECT_GT(c.total.requests_dropped, 0u) << "a tiny table drops requests";
     images.push_back(c.last);
@@ -143,7 +146,7 @@ TEST(VulkanRenderer, PreviewPassIsAWholeQuarterSizePicture) {
   FrameParams full = p;
   full.preview = 0;
   ImageRGBA ref = reference_render(src, persp(), test_tf(), full);
-  EXPECT_GE(psnr_rgb8(c.last, ref), 40.0);
+  EXPECT_GE(psnr_rgb8_covered(c.last, ref), kFullResFloorDb);
   size_t covered = 0, first_opaque = 0;
   for (int y = 0; y < p.height; ++y)
     for (int x = 0; x < p.width; ++x) {
@@ -160,7 +163,7 @@ TEST(VulkanRenderer, PreviewPassIsAWholeQuarterSizePicture) {
   Converged warm = run_frame(*r, persp(), test_tf(), p);
   ASSERT_TRUE(warm.converged);
   EXPECT_EQ(warm.passes, 2) << "a warm frame: its preview, then one full pass";
-  EXPECT_GE(psnr_rgb8(warm.last, ref), 40.0);
+  EXPECT_GE(psnr_rgb8_covered(warm.last, ref), kFullResFloorDb);
   FrameParams bad = p;
   bad.preview = 65;
   EXPECT_THROW(r->begin_frame(persp(), test_tf(), bad), UsageError);
@@ -185,7 +188,7 @@ TEST(VulkanRenderer, NoSeamsAcrossManyBrickBoundaries) {
       p.height = 72;
       Converged c = run_frame(*r, cam, test_tf(), p);
       ASSERT_TRUE(c.converged);
-      EXPECT_GE(psnr_rgb8(c.last, reference_render(src, cam, test_tf(), p)), 40.0);
+      EXPECT_GE(psnr_rgb8_covered(c.last, reference_render(src, cam, test_tf(), p)), kFullResFloorDb);
     }
 }
 

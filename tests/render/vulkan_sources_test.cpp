@@ -86,15 +86,19 @@ void check_source(std::shared_ptr<BrickSource> src, const TransferFunction& tf, 
       p.full_res = true;
       p.max_passes = 100;
       ImageRGBA ref = reference_render(src, cam, tf, p);
-      EXPECT_GE(psnr_rgb8(naive_render(*src, cam, tf, p), ref), 50.0) << "the two oracles agree";
+      EXPECT_GE(psnr_rgb8_covered(naive_render(*src, cam, tf, p), ref), 50.0) << "the two oracles agree";
       Converged full = run_frame(*r, cam, tf, p);
       ASSERT_TRUE(full.converged);
-      EXPECT_GE(psnr_rgb8(full.last, ref), 40.0);
+      double db_full = psnr_rgb8_covered(full.last, ref);
+      EXPECT_GE(db_full, kFullResFloorDb);
       p.full_res = false;
       p.pixel_error = 1;  // the default bound: at most one pixel of error
       Converged adaptive = run_frame(*r, cam, tf, p);
       ASSERT_TRUE(adaptive.converged);
-      EXPECT_GE(psnr_rgb8(adaptive.last, ref), 30.0);
+      double db_adaptive = psnr_rgb8_covered(adaptive.last, reference_frame(src, cam, tf, p).image);
+      EXPECT_GE(db_adaptive, kAdaptiveFloorDb);
+      std::printf("%s %s: full resolution %.1f dB, adaptive %.1f dB\n", src->info().spec.c_str(),
+                  (cam.projection == Projection::Orthographic ? "ortho" : "persp"), db_full, db_adaptive);
     }
 }
 

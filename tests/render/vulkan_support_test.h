@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <functional>
@@ -25,11 +26,13 @@
 
 namespace gridleap::test {
 
-// uint8 volume held in memory with its levels (model section 2, integer rounding).
+// uint8 volume held in memory with its levels (model section 2, integer rounding). With
+// `own_levels`, a source that brings its own pyramid (model section 12, as an OME-Zarr image):
+// those levels, each the mean of the one before over the axes it halves.
 class MemorySource : public BrickSource {
  public:
   MemorySource(Dims3 dims, std::array<double, 3> spacing, std::function<double(double, double, double)> f,
-               bool ranges_known, int64_t level_brick = 32)
+               bool ranges_known, int64_t level_brick = 32, std::vector<LevelDesc> own_levels = {})
       : ranges_known_(ranges_known) {
     info_.dims = dims;
     info_.spacing = spacing;
@@ -38,6 +41,12 @@ class MemorySource : public BrickSource {
     info_.spec = "memory";
     info_.compression = "none";
     info_.levels = compute_levels(dims, spacing, level_brick);
+    if (!own_levels.empty()) {
+      info_.levels = std::move(own_levels);
+      // What store/level_step reads to count a source's own levels.
+      info_.metadata["ome_zarr"]["datasets"] = nlohmann::json::array();
+      for (size_t L = 0; L < info_.levels.size(); ++L) info_.metadata["ome_zarr"]["datasets"].push_back(L);
+    }
     std::vector<uint8_t> l0(size_t(dims[0]) * dims[1] * dims[2]);
     for (int64_t k = 0; k < dims[2]; ++k)
       for (int64_t j = 0; j < dims[1]; ++j)
@@ -232,20 +241,40 @@ inline Converged run_frame(FrameRenderer& r, const Camera& cam, const TransferFu
   return c;
 }
 
-// The project's CPU reference renderer (the oracle of the issue), converged.
-inline ImageRGBA reference_render(std::shared_ptr<BrickSource> src, const Camera& cam, const TransferFunction& tf,
-                                  FrameParams p) {
+// A frame of the project's CPU reference renderer (the oracle of the issue), as `p` asks
+// (adaptive unless p.full_res: the level choice of model section 12).
+struct ReferenceFrame {
+  ImageRGBA image;
+  std::vector<float> lod;
+  uint64_t samples = 0;
+};
+
+inline ReferenceFrame reference_frame(std::shared_ptr<BrickSource> src, const Camera& cam, const TransferFunction& tf,
+                                      const FrameParams& p) {
   RendererConfig cfg;
   cfg.engine = Engine::Reference;
   cfg.threads = 2;
   cfg.pool_mb = 64;
   auto r = make_reference_renderer(std::move(src), cfg);
-  p.full_res = true;
-  p.debug = DebugView::None;
   Converged c = run_frame(*r, cam, tf, p);
   GL_CHECK(c.converged);
-  return c.last;
+  return {c.last, r->lod_layer(), c.total.samples};
 }
+
+// The reference's full-resolution image (model section 7: the image the model defines).
+inline ImageRGBA reference_render(std::shared_ptr<BrickSource> src, const Camera& cam, const TransferFunction& tf,
+                                  FrameParams p) {
+  p.full_res = true;
+  p.debug = DebugView::None;
+  return reference_frame(std::move(src), cam, tf, p).image;
+}
+
+// The floors the Vulkan renderer's images hold against the reference (docs/testing.md), over
+// the pixels the volume covers (psnr_rgb8_covered): at full resolution, and for adaptive frames
+// against the reference's adaptive frame. The injected faults of tests/mutation/run.py fall
+// below them.
+inline constexpr double kFullResFloorDb = 55.0;
+inline constexpr double kAdaptiveFloorDb = 45.0;
 
 // A smooth field with structure at several scales: two blobs and a shell.
 // The Vulkan tests' renderer: validation on (any message fails the frame), a small pool, and
