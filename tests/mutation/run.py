@@ -36,11 +36,11 @@ FAULTS = [
      "VulkanRenderer.FullResMatchesModel", {}),
     ("no opacity correction on coarse levels", "shader",
      [("shaders/raycast_body.glsl", "if (q < int(es)) keep *= keep;", "if (false) keep *= keep;")],
-     "VulkanLod.EachPixelShowsTheLevelTheRuleGives", {}),
+     "VulkanLod.OwnPyramidWhoseLevelsAreNotPowersOfTwoApart", {}),
     ("a fixed level 1", "shader",
      [("shaders/raycast_body.glsl", "    if (t >= fr.levels[q].lod.x) L = q;\n  return L;",
        "    if (t >= fr.levels[q].lod.x) L = q;\n  return min(1, int(LEVELS) - 1);")],
-     "VulkanLod.EachPixelShowsTheLevelTheRuleGives", {}),
+     "VulkanLod.OwnPyramidWhoseLevelsAreNotPowersOfTwoApart", {}),
     ("levels 2^L apart (the level choice before per-level steps)", "shader",
      [("shaders/raycast_body.glsl", "    if (t >= fr.levels[q].lod.x) L = q;\n  return L;",
        "    if (t >= fr.levels[1].lod.x * float(1 << (q - 1))) L = q;\n  return L;")],
@@ -51,7 +51,7 @@ FAULTS = [
      "VulkanWork.WithNothingToLeapAWarmFrameTakesTheReferencesSamples", {}),
     ("leaping off (empty cells sampled)", "shader",
      [("shaders/raycast_body.glsl", "          if (r != 0u) {\n", "          if (false) {\n")],
-     "VulkanWork.LeapingSkipsMostOfTheReferencesSamples", {"GRIDLEAP_VK_RAY_BOUNDS": "0"}),
+     "VulkanWork.LeapingSkipsMostOfTheReferencesSamples", {}),
     ("one hash probe", "shader",
      [("shaders/gridleap_shared.h", "GLP_CONST(uint, MAX_PROBES, 10u);", "GLP_CONST(uint, MAX_PROBES, 1u);")],
      "VulkanWork.EveryRequestIsKeptAndLoadedTheNextPass", {}),
@@ -141,6 +141,7 @@ def main():
     ap.add_argument("--only", default="", help="comma-separated fault names (substrings)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--list", action="store_true")
+    ap.add_argument("--verbose", action="store_true", help="print what the failing tests measured")
     a = ap.parse_args()
     faults = [f for f in FAULTS if a.host or f[1] == "shader"]
     if a.only:
@@ -191,6 +192,13 @@ def main():
             ok = ok and caught
             print(f"{'caught' if caught else 'SURVIVED'}: {name} -> {' '.join(failed) if failed else 'no test failed'}"
                   f" ({secs:.0f} s)", flush=True)
+            if a.verbose:
+                with open(os.path.join(work, f"m{i}.log")) as f:
+                    for line in f:
+                        if "Failure" in line or line.startswith(("Expected", "  Actual", "Which is", "  actual")):
+                            continue
+                        if any(w in line for w in ("actual:", "dB", "samples", "agrees", "Value of")):
+                            print("    " + line.rstrip())
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return 0 if ok else 1
