@@ -122,11 +122,10 @@ struct RayState {
   uint k;          // index of the next sample: t_k = t0 + (k + 0.5) * Delta
   uint flags;      // RAY_*
   float depth;     // where A first reached 0.5 (valid with RAY_HAS_DEPTH)
-  float lod_sum;   // sum of the levels of the samples that met non-zero opacity so far
+  float lod_sum;   // sum of the samples' levels weighted by what each adds to A (mean: lod_sum / A)
   uint samples;    // samples taken so far
   float t_end;     // where the ray ends: its box exit, or earlier its tile's range end (first pass)
-  uint lod_samples;  // samples counted in lod_sum: those that met non-zero opacity
-  uint pad2;
+  uint pad1, pad2;
 };
 
 // Push constants of the raycast: where in tile_list a first pass's dispatch starts.
@@ -148,8 +147,7 @@ static_assert(sizeof(FrameUniforms) == 12 * 16 + MAX_LEVELS * 48);
 static_assert(offsetof(FrameUniforms, levels) == 12 * 16);
 static_assert(offsetof(FrameUniforms, image) == 9 * 16);
 static_assert(sizeof(RayState) == 48);
-static_assert(offsetof(RayState, k) == 16 && offsetof(RayState, samples) == 32 && offsetof(RayState, t_end) == 36 &&
-              offsetof(RayState, lod_samples) == 40);
+static_assert(offsetof(RayState, k) == 16 && offsetof(RayState, samples) == 32 && offsetof(RayState, t_end) == 36);
 static_assert(sizeof(Counters) == 16);
 static_assert(sizeof(RaycastPush) == 4);
 }  // namespace gridleap::gpu

@@ -76,14 +76,14 @@ RayState load_ray(uint idx) {
   RayState r;
   r.color = uintBitsToFloat(a);
   r.k = b.x; r.flags = b.y; r.depth = uintBitsToFloat(b.z); r.lod_sum = uintBitsToFloat(b.w);
-  r.samples = c.x; r.t_end = uintBitsToFloat(c.y); r.lod_samples = c.z; r.pad2 = c.w;
+  r.samples = c.x; r.t_end = uintBitsToFloat(c.y); r.pad1 = c.z; r.pad2 = c.w;
   return r;
 }
 
 void store_ray(uint idx, RayState r) {
   rays4[3u * idx] = floatBitsToUint(r.color);
   rays4[3u * idx + 1u] = uvec4(r.k, r.flags, floatBitsToUint(r.depth), floatBitsToUint(r.lod_sum));
-  rays4[3u * idx + 2u] = uvec4(r.samples, floatBitsToUint(r.t_end), r.lod_samples, r.pad2);
+  rays4[3u * idx + 2u] = uvec4(r.samples, floatBitsToUint(r.t_end), r.pad1, r.pad2);
 }
 
 // ---- level of detail (rendering model section 12; the host's table: render/level_choice.h) ----
@@ -163,7 +163,7 @@ void main() {
     RayState st;
     if ((fflags & FRAME_FRESH) != 0u) {
       st.color = vec4(0.0); st.k = 0u; st.flags = 0u; st.depth = 0.0; st.lod_sum = 0.0; st.samples = 0u;
-      st.t_end = 0.0; st.lod_samples = 0u; st.pad2 = 0u;
+      st.t_end = 0.0; st.pad1 = 0u; st.pad2 = 0u;
     } else {
       st = load_ray(idx);
     }
@@ -171,7 +171,6 @@ void main() {
     vec4 acc = st.color;
     float depth = st.depth;
     float lod_sum = st.lod_sum;
-    uint lod_n = st.lod_samples;
     uint nsamp = st.samples;
     const int nl = int(LEVELS);
     bool missed = false;
@@ -263,7 +262,7 @@ void main() {
           if (!missed) {
             missed = true;
             resume.color = acc; resume.k = k; resume.flags = flags;
-            resume.depth = depth; resume.lod_sum = lod_sum; resume.lod_samples = lod_n; resume.samples = nsamp;
+            resume.depth = depth; resume.lod_sum = lod_sum; resume.samples = nsamp;
           }
           // The finest coarser level that is on the GPU (the coarsest always is).
           int Ls;
@@ -407,8 +406,6 @@ void main() {
           nsamp += 1u;
           if (c4.a > 0.0) {
             flags |= RAY_SAMPLED;
-            lod_sum += float(Ls);
-            lod_n += 1u;
             // The table holds opacity already corrected for Delta (model section 3); coarse
             // levels step 2^e times further: (1 - a)^(2^e) by squaring, in a loop whose trip count
             // is the same for every lane (a pow costs every lane its log and exp). e <= L.
@@ -429,6 +426,9 @@ void main() {
                 rgb = rgb * (0.3 + 0.7 * nl_) + 0.2 * pow(nl_, 20.0);
               }
             }
+            // Each sample's level weighted by what it adds to A: the lod layer's mean is the
+            // level of what the pixel shows (a faint sample at the TF's threshold hardly counts).
+            lod_sum += (1.0 - acc.a) * alpha * float(Ls);
             acc.rgb += (1.0 - acc.a) * alpha * rgb;
             acc.a += (1.0 - acc.a) * alpha;
             if ((flags & RAY_HAS_DEPTH) == 0u && acc.a >= 0.5) {
@@ -451,8 +451,8 @@ void main() {
     uint cls = (flags & RAY_SATURATED) != 0u ? CLASS_SATURATED
              : (flags & RAY_SAMPLED) != 0u ? CLASS_DENSE
              : ((flags & RAY_LEAPT) != 0u || nsamp > 0u) ? CLASS_EMPTY : CLASS_NONE;
-    // The mean level of the samples that met non-zero opacity: the level of what the pixel shows.
-    float mean_lod = lod_n > 0u ? lod_sum / float(lod_n) : 0.0;
+    // The mean level of the samples weighted by what each added to A: the level of what the pixel shows.
+    float mean_lod = acc.a > 0.0 ? lod_sum / acc.a : 0.0;
     vec4 outc = acc;
     if ((fflags & FRAME_DEBUG_CLASS) != 0u) {
       outc = cls == CLASS_EMPTY ? vec4(0, 1, 0, 1) : cls == CLASS_SATURATED ? vec4(0, 0, 1, 1)
@@ -461,7 +461,7 @@ void main() {
       // Level 0 white (as the reference renderer paints it), through yellow to red at the
       // coarsest level.
       float f = nl > 1 ? mean_lod / float(nl - 1) : 0.0;
-      outc = lod_n > 0u ? vec4(1.0, clamp(1.0 - f, 0.0, 1.0), clamp(1.0 - 2.0 * f, 0.0, 1.0), 1.0) : vec4(0);
+      outc = acc.a > 0.0 ? vec4(1.0, clamp(1.0 - f, 0.0, 1.0), clamp(1.0 - 2.0 * f, 0.0, 1.0), 1.0) : vec4(0);
     }
     out_color[idx] = outc;
     out_layers[idx] = vec4((flags & RAY_HAS_DEPTH) != 0u ? depth : uintBitsToFloat(0x7F800000u),

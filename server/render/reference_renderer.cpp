@@ -375,8 +375,7 @@ class ReferenceRenderer final : public FrameRenderer {
     // The level of detail of each sample and where the samples lie: render/level_choice.h.
     const LevelChoice& lc = *levels_;
     auto t_of = [&](uint64_t q) { return t0 + (double(q) + 0.5) * delta_step; };
-    double lod_sum = 0;
-    uint64_t lod_n = 0;
+    double lod_sum = 0;  // levels weighted by what each sample adds to A
     int cur_level = -1;
     glm::dvec3 n, to_world, c_at0, c_per_t;
     double rel = 0;  // the sample spacing over δ
@@ -406,8 +405,6 @@ class ReferenceRenderer final : public FrameRenderer {
       double a = piecewise(tf_.opacity, s)[0];
       if (a <= 0) continue;
       dense = true;
-      lod_sum += L;
-      ++lod_n;
       double alpha = a >= 1 ? 1.0 : 1.0 - std::pow(1.0 - a, rel);
       auto rgb = piecewise(tf_.colors, s);
       if (params_.shading) {
@@ -428,6 +425,7 @@ class ReferenceRenderer final : public FrameRenderer {
         }
       }
       double w = (1.0 - A) * alpha;
+      lod_sum += w * L;
       for (int ch = 0; ch < 3; ++ch) C[ch] += w * rgb[ch];
       A += w;
       if (A >= 0.5 && std::isinf(depth)) depth = float(t);
@@ -438,8 +436,9 @@ class ReferenceRenderer final : public FrameRenderer {
     }
     size_t idx = size_t(py) * W + px;
     depth_[idx] = depth;
-    // The mean level of the samples that met non-zero opacity, as the Vulkan renderer's layer.
-    const float mean_lod = lod_n > 0 ? float(lod_sum / double(lod_n)) : 0.0f;
+    // The mean level of the samples weighted by what each added to A (the level of what the
+    // pixel shows), as the Vulkan renderer's layer.
+    const float mean_lod = A > 0 ? float(lod_sum / A) : 0.0f;
     lod_[idx] = mean_lod;
     class_[idx] = taken == 0 ? 0.0f : saturated ? 2.0f : dense ? 3.0f : 1.0f;
     float* out = image_.px(px, py);
@@ -453,7 +452,7 @@ class ReferenceRenderer final : public FrameRenderer {
         break;
       }
       case DebugView::Lod:
-        if (lod_n > 0) lod_colour(mean_lod, lc.levels(), out);
+        if (A > 0) lod_colour(mean_lod, lc.levels(), out);
         break;
     }
     return taken;

@@ -1,17 +1,19 @@
 #!/usr/bin/env python3
 """Injects faults into the renderer one at a time and shows a named test failing for each.
 
-Shader faults (cheap, the CI's `mutation_shaders` ctest): the texel-buffer raycast shader is
-compiled from a mutated copy of shaders/ with glslangValidator and test_render runs with
-GRIDLEAP_VK_SPV naming it (server/render/pipeline_library.cpp), no rebuild.
-Host faults (--host): a copy of the tracked tree, mutated, is built (test_render only, through
-ccache) under build/mutation/ and its test_render runs.
+Shader faults (cheap, the CI's `mutation_shaders` ctest): the raycast shader of the pool layout
+(--layout: the texel buffer's by default, or the atlas's) is compiled from a mutated copy of
+shaders/ with glslangValidator and test_render runs with GRIDLEAP_VK_SPV naming it
+(server/render/pipeline_library.cpp), no rebuild.
+Host faults (--host): the library holding the fault is built from a mutated copy of the tracked
+tree under build/mutation/ (ccache hits every other file) and the build's test objects are
+linked against it into a test_render of its own.
 
 Each fault is exact search/replace on source text; a pattern that is not found (or found more
 than once) is an error, so that a change to the source re-points the table below instead of
 silently testing nothing. Before the faults, the unmutated shader must pass the same tests.
 
-    tests/mutation/run.py [--build build/release] [--host] [--only NAME,...] [--list]
+    tests/mutation/run.py [--build build/release] [--host] [--only NAME,...] [--layout buffer|atlas] [--list]
 Exit 0 when every fault made its tests fail; 1 when one survived (or the baseline failed);
 2 on bad use (a missing pattern, a tool that is not there).
 """
@@ -66,6 +68,12 @@ FAULTS = [
        "if (brick_[s] != kNoKey && !pins_[s])")],
      "BrickPool.*:VulkanRenderer.SameImageWhateverBricksStrategyPoolAndHash", {}),
 ]
+# Faults whose code differs per pool layout: the edits for the atlas shader (shaders/raycast.comp).
+ATLAS_EDITS = {
+    "nearest filtering": [("shaders/raycast.comp", "  vec3 q = floor(p * 256.0 + 0.5) * (1.0 / 256.0);\n",
+                           "  vec3 q = floor(p + 0.5);\n")],
+}
+SHADER = {"buffer": "raycast_buffer.comp", "atlas": "raycast.comp"}
 
 
 class Usage(Exception):
@@ -84,16 +92,16 @@ def mutate(tree, edits):
             f.write(text.replace(old, new))
 
 
-def compile_shader(glslang, shaders, out):
+def compile_shader(glslang, shaders, out, layout):
     cmd = [glslang, "--target-env", "vulkan1.2", f"-I{shaders}", f"-I{os.path.join(ROOT, 'server')}",
-           "-o", out, os.path.join(shaders, "raycast_buffer.comp")]
+           "-o", out, os.path.join(shaders, SHADER[layout])]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         raise Usage("glslangValidator failed on the mutated shader:\n" + r.stdout + r.stderr)
 
 
-def run_tests(binary, gfilter, env_extra, log):
-    env = dict(os.environ, GRIDLEAP_TEST_POOL_LAYOUT="buffer", **env_extra)
+def run_tests(binary, gfilter, env_extra, log, layout):
+    env = dict(os.environ, GRIDLEAP_TEST_POOL_LAYOUT=layout, **env_extra)
     t = time.time()
     r = subprocess.run([binary, f"--gtest_filter={gfilter}", "--gtest_brief=1"], capture_output=True, text=True,
                        env=env)
@@ -105,16 +113,20 @@ def run_tests(binary, gfilter, env_extra, log):
     return r.returncode, failed, time.time() - t
 
 
-def build_host_copy(name, edits, jobs):
+def build_host_copy(name, edits, build, jobs):
+    """Builds the library the fault is in from a mutated copy of the tracked tree, and links the
+    build's own test objects against it: only the mutated file compiles (ccache hits the rest)."""
+    libs = {rel.split("/")[1] for rel, _, _ in edits}
+    if len(libs) != 1 or not all(rel.startswith("server/") for rel, _, _ in edits):
+        raise Usage(f"{name}: a host fault edits files of one library under server/")
+    lib = libs.pop()
     slug = "".join(c if c.isalnum() else "-" for c in name)[:40].strip("-")
     tree = os.path.join(ROOT, "build", "mutation", slug)
     files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout.split(b"\0")
     for rel in files:
-        if not rel:
-            continue
         rel = rel.decode()
         src, dst = os.path.join(ROOT, rel), os.path.join(tree, rel)
-        if not os.path.isfile(src):
+        if not rel or not os.path.isfile(src):
             continue
         os.makedirs(os.path.dirname(dst), exist_ok=True)
         shutil.copy2(src, dst)
@@ -127,11 +139,25 @@ def build_host_copy(name, edits, jobs):
     env.setdefault("CCACHE_NOHASHDIR", "1")
     subprocess.run(["cmake", "--preset", "release", "-DCMAKE_CXX_COMPILER_LAUNCHER=ccache",
                     "-DCMAKE_C_COMPILER_LAUNCHER=ccache"], cwd=tree, env=env, check=True, capture_output=True)
-    r = subprocess.run(["nice", "-n", "10", "cmake", "--build", "build/release", "--target", "test_render",
+    r = subprocess.run(["nice", "-n", "10", "cmake", "--build", "build/release", "--target", f"gridleap_{lib}",
                         f"-j{jobs}"], cwd=tree, env=env, capture_output=True, text=True)
     if r.returncode != 0:
         raise Usage(f"the mutated copy does not build ({tree}):\n" + r.stdout[-3000:] + r.stderr[-3000:])
-    return os.path.join(tree, "build", "release", "tests", "test_render")
+    # The build's link of test_render, with the mutated library and another output.
+    cmds = subprocess.run(["ninja", "-C", build, "-t", "commands", "tests/test_render"], capture_output=True,
+                          text=True, check=True).stdout.strip().splitlines()
+    link = cmds[-1]
+    if link.startswith(": && "):
+        link = link[5:]
+    link = link.split(" && ")[0]
+    lib_rel = f"server/{lib}/libgridleap_{lib}.a"
+    exe = os.path.join(tree, "test_render")
+    if f" {lib_rel} " not in link or " -o tests/test_render " not in link:
+        raise Usage(f"cannot find {lib_rel} and -o tests/test_render in the link of test_render")
+    link = link.replace(f" {lib_rel} ", f" {os.path.join(tree, 'build', 'release', lib_rel)} ")
+    link = link.replace(" -o tests/test_render ", f" -o {exe} ")
+    subprocess.run(link, shell=True, cwd=build, check=True)
+    return exe
 
 
 def main():
@@ -140,6 +166,7 @@ def main():
     ap.add_argument("--host", action="store_true", help="also the host faults (builds a mutated copy each)")
     ap.add_argument("--only", default="", help="comma-separated fault names (substrings)")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--layout", choices=sorted(SHADER), default="buffer", help="pool layout the shader faults run on")
     ap.add_argument("--list", action="store_true")
     ap.add_argument("--verbose", action="store_true", help="print what the failing tests measured")
     a = ap.parse_args()
@@ -166,10 +193,10 @@ def main():
             base = os.path.join(work, "baseline")
             shutil.copytree(os.path.join(ROOT, "shaders"), base)
             spv = os.path.join(work, "baseline.spv")
-            compile_shader(glslang, base, spv)
+            compile_shader(glslang, base, spv, a.layout)
             gfilter = ":".join(sorted({f[3] for f in shader_faults}))
             env = {"GRIDLEAP_VK_SPV": spv}
-            rc, failed, secs = run_tests(binary, gfilter, env, os.path.join(work, "baseline.log"))
+            rc, failed, secs = run_tests(binary, gfilter, env, os.path.join(work, "baseline.log"), a.layout)
             print(f"baseline (unmutated shader): {'pass' if rc == 0 else 'FAIL ' + ' '.join(failed)} ({secs:.0f} s)",
                   flush=True)
             if rc != 0:
@@ -179,15 +206,15 @@ def main():
             if kind == "shader":
                 tree = os.path.join(work, f"m{i}")
                 shutil.copytree(os.path.join(ROOT, "shaders"), os.path.join(tree, "shaders"))
-                mutate(tree, edits)
+                mutate(tree, ATLAS_EDITS.get(name, edits) if a.layout == "atlas" else edits)
                 spv = os.path.join(work, f"m{i}.spv")
-                compile_shader(glslang, os.path.join(tree, "shaders"), spv)
+                compile_shader(glslang, os.path.join(tree, "shaders"), spv, a.layout)
                 env = dict(env_extra, GRIDLEAP_VK_SPV=spv)
                 test_binary = binary
             else:
-                test_binary = build_host_copy(name, edits, a.jobs)
+                test_binary = build_host_copy(name, edits, os.path.abspath(a.build), a.jobs)
                 env = dict(env_extra)
-            rc, failed, secs = run_tests(test_binary, gfilter, env, os.path.join(work, f"m{i}.log"))
+            rc, failed, secs = run_tests(test_binary, gfilter, env, os.path.join(work, f"m{i}.log"), a.layout)
             caught = rc != 0 and bool(failed)
             ok = ok and caught
             print(f"{'caught' if caught else 'SURVIVED'}: {name} -> {' '.join(failed) if failed else 'no test failed'}"

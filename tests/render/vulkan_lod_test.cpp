@@ -38,18 +38,20 @@ FrameParams adaptive(double pixel_error) {
   return p;
 }
 
-// Compares the two renderers' lod debug views (the colour of each pixel's mean level) over the
-// pixels either shows; returns the fraction equal to 1/1000.
-double lod_views_agree(const ImageRGBA& v, const ImageRGBA& ref, size_t* covered) {
+// Compares the two renderers' lod debug views on the pixels the volume covers (the reference's
+// image has A >= 0.01 there): the fraction where both show a level and the mean levels they
+// encode (green = 1 - level / (levels - 1)) are within 0.05 of a level (the means weigh each
+// sample by what it adds to A; the atlas's filtering moves values by its 1/256-texel grid).
+double lod_views_agree(const ImageRGBA& v, const ImageRGBA& ref, const ImageRGBA& ref_image, int levels,
+                       size_t* covered) {
   size_t n = 0, same = 0;
+  const double span = std::max(1, levels - 1);
   for (size_t i = 0; i < size_t(v.width) * size_t(v.height); ++i) {
+    if (ref_image.rgba[4 * i + 3] < 0.01f) continue;
     const float* a = &v.rgba[4 * i];
     const float* b = &ref.rgba[4 * i];
-    if (a[3] == 0.0f && b[3] == 0.0f) continue;
     ++n;
-    bool eq = true;
-    for (int c = 0; c < 4; ++c) eq = eq && std::abs(a[c] - b[c]) <= 1e-3f;
-    same += eq;
+    same += a[3] == 1.0f && b[3] == 1.0f && std::abs(double(a[1]) - double(b[1])) * span <= 0.05;
   }
   *covered = n;
   return n ? double(same) / double(n) : 0.0;
@@ -71,7 +73,7 @@ void check_levels(std::shared_ptr<BrickSource> src, int brick, const Camera& cam
   ASSERT_TRUE(view.converged);
   ReferenceFrame ref_view = reference_frame(src, cam, tf, p);
   size_t covered = 0;
-  double agree = lod_views_agree(view.last, ref_view.image, &covered);
+  double agree = lod_views_agree(view.last, ref_view.image, ref.image, int(src->info().levels.size()), &covered);
   double max_lod = 0;
   for (float l : ref.lod) max_lod = std::max(max_lod, double(l));
   std::printf("%s pixel error %.1f: lod view agrees on %.2f %% of %zu pixels, image %.1f dB, max level %.2f\n",
@@ -132,7 +134,7 @@ TEST(VulkanWork, WithNothingToLeapAWarmFrameTakesTheReferencesSamples) {
     std::printf("full res %d: %llu samples, reference %llu\n", int(full_res), (unsigned long long)warm.total.samples,
                 (unsigned long long)ref.samples);
     EXPECT_NEAR(double(warm.total.samples), double(ref.samples), 1e-3 * double(ref.samples));
-    EXPECT_GE(psnr_rgb8_covered(warm.last, ref.image), full_res ? kFullResFloorDb : kAdaptiveFloorDb);
+    EXPECT_GE(psnr_rgb8_covered(warm.last, ref.image), full_res ? full_res_floor_db() : kAdaptiveFloorDb);
   }
 }
 

@@ -55,7 +55,7 @@ TEST(VulkanRenderer, FullResMatchesModel) {
       std::printf("full resolution, shading %d, %s: %.1f dB over %zu covered pixels\n", int(shading),
                   cam.projection == Projection::Orthographic ? "ortho" : "persp", db, covered);
       EXPECT_GT(covered, size_t(p.width * p.height / 10));
-      EXPECT_GE(db, kFullResFloorDb) << "shading " << shading << " ortho " << (cam.projection == Projection::Orthographic);
+      EXPECT_GE(db, full_res_floor_db()) << "shading " << shading << " ortho " << (cam.projection == Projection::Orthographic);
     }
 }
 
@@ -102,8 +102,8 @@ TEST(VulkanRenderer, SameImageWhateverBricksStrategyPoolAndHash) {
     SCOPED_TRACE("brick " + std::to_string(k.brick) + " pool " + std::to_string(k.pool_mb) + " hash " +
                  std::to_string(k.hash));
     ASSERT_TRUE(c.converged) << c.passes << " passes";
-    EXPECT_GE(psnr_rgb8_covered(c.last, ref), kFullResFloorDb);
-    if (!images.empty()) EXPECT_GE(psnr_rgb8_covered(c.last, images[0]), kFullResFloorDb);
+    EXPECT_GE(psnr_rgb8_covered(c.last, ref), full_res_floor_db());
+    if (!images.empty()) EXPECT_GE(psnr_rgb8_covered(c.last, images[0]), full_res_floor_db());
     if (k.pool_mb == 1) EXPECT_GT(c.total.bricks_evicted, 0u) << "the pool must be smaller than the working set";
     if (k.hash == 8) EXPECT_GT(c.total.requests_dropped, 0u) << "a tiny table drops requests";
     images.push_back(c.last);
@@ -146,7 +146,7 @@ TEST(VulkanRenderer, PreviewPassIsAWholeQuarterSizePicture) {
   FrameParams full = p;
   full.preview = 0;
   ImageRGBA ref = reference_render(src, persp(), test_tf(), full);
-  EXPECT_GE(psnr_rgb8_covered(c.last, ref), kFullResFloorDb);
+  EXPECT_GE(psnr_rgb8_covered(c.last, ref), full_res_floor_db());
   size_t covered = 0, first_opaque = 0;
   for (int y = 0; y < p.height; ++y)
     for (int x = 0; x < p.width; ++x) {
@@ -163,7 +163,7 @@ TEST(VulkanRenderer, PreviewPassIsAWholeQuarterSizePicture) {
   Converged warm = run_frame(*r, persp(), test_tf(), p);
   ASSERT_TRUE(warm.converged);
   EXPECT_EQ(warm.passes, 2) << "a warm frame: its preview, then one full pass";
-  EXPECT_GE(psnr_rgb8_covered(warm.last, ref), kFullResFloorDb);
+  EXPECT_GE(psnr_rgb8_covered(warm.last, ref), full_res_floor_db());
   FrameParams bad = p;
   bad.preview = 65;
   EXPECT_THROW(r->begin_frame(persp(), test_tf(), bad), UsageError);
@@ -188,7 +188,7 @@ TEST(VulkanRenderer, NoSeamsAcrossManyBrickBoundaries) {
       p.height = 72;
       Converged c = run_frame(*r, cam, test_tf(), p);
       ASSERT_TRUE(c.converged);
-      EXPECT_GE(psnr_rgb8_covered(c.last, reference_render(src, cam, test_tf(), p)), kFullResFloorDb);
+      EXPECT_GE(psnr_rgb8_covered(c.last, reference_render(src, cam, test_tf(), p)), full_res_floor_db());
     }
 }
 

@@ -90,7 +90,7 @@ void check_source(std::shared_ptr<BrickSource> src, const TransferFunction& tf, 
       Converged full = run_frame(*r, cam, tf, p);
       ASSERT_TRUE(full.converged);
       double db_full = psnr_rgb8_covered(full.last, ref);
-      EXPECT_GE(db_full, kFullResFloorDb);
+      EXPECT_GE(db_full, full_res_floor_db());
       p.full_res = false;
       p.pixel_error = 1;  // the default bound: at most one pixel of error
       Converged adaptive = run_frame(*r, cam, tf, p);

@@ -11,6 +11,7 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "core/camera.h"
@@ -272,8 +273,13 @@ inline ImageRGBA reference_render(std::shared_ptr<BrickSource> src, const Camera
 // The floors the Vulkan renderer's images hold against the reference (docs/testing.md), over
 // the pixels the volume covers (psnr_rgb8_covered): at full resolution, and for adaptive frames
 // against the reference's adaptive frame. The injected faults of tests/mutation/run.py fall
-// below them.
-inline constexpr double kFullResFloorDb = 55.0;
+// below them. The texel buffer interpolates in float (55 dB); the atlas samples on a grid of
+// 1/256 texel (the subtexel precision GPUs filter at: sample_brick in shaders/raycast.comp), which
+// costs 51-59 dB on sharp data (Mandelbulb), hence its lower full-resolution floor.
+inline double full_res_floor_db() {
+  const char* l = std::getenv("GRIDLEAP_TEST_POOL_LAYOUT");
+  return l && std::string(l) == "atlas" ? 48.0 : 55.0;
+}
 inline constexpr double kAdaptiveFloorDb = 45.0;
 
 // A smooth field with structure at several scales: two blobs and a shell.
