@@ -9,7 +9,7 @@ if [ ! -x "$venv/bin/python" ]; then
   echo "deploy/install-python.sh: creating $venv" >&2
   "$py" -m venv "$venv"
 fi
-if ! "$venv/bin/python" -c "import numpy, pytest, websocket, PIL, gridleap, zarr, numcodecs, ome_zarr, jsonschema, openapi_spec_validator" >/dev/null 2>&1; then
+if ! "$venv/bin/python" -c "import numpy, pytest, websocket, PIL, gridleap, zarr, numcodecs, ome_zarr, jsonschema, openapi_spec_validator, ipywidgets" >/dev/null 2>&1; then
   echo "deploy/install-python.sh: pip install client/python[test]" >&2
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -e "$root/client/python[test]"
 fi

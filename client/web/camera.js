@@ -33,6 +33,22 @@ export class OrbitCamera {
     return { eye, target: [...this.target], up, fov_y: this.fov_y };
   }
 
+  // The orbit as numbers (for the URL): azimuth, elevation, distance, target x y z, fov_y.
+  toParams() {
+    return [this.azimuth, this.elevation, this.distance, ...this.target, this.fov_y];
+  }
+
+  // False (and the camera unchanged) unless p holds 7 finite numbers in range.
+  fromParams(p) {
+    if (!Array.isArray(p) || p.length !== 7 || !p.every(Number.isFinite)) return false;
+    const lim = Math.PI / 2 - 0.01;
+    if (Math.abs(p[1]) > lim || p[2] < 0.05 || p[2] > 50 || p[6] <= 0 || p[6] >= 180) return false;
+    [this.azimuth, this.elevation, this.distance] = p;
+    this.target = p.slice(3, 6);
+    this.fov_y = p[6];
+    return true;
+  }
+
   orbit(dxPixels, dyPixels) {
     this.azimuth -= dxPixels * 0.01;
     const lim = Math.PI / 2 - 0.01;

@@ -2,11 +2,14 @@
 
 ``Client(url, token=None)`` lists datasets, renders single converged frames to numpy arrays, and
 opens progressive streams (``Client.stream``) whose frames arrive as numpy arrays with their
-metadata.
+metadata. Renders and streams take the modes of the rendering model (mode, iso, clip, crop,
+jitter; slice for renders); movies run as server jobs (``Client.movie``). Images and frames show
+themselves inline in Jupyter; ``gridleap.widget.StreamWidget`` is a live view of a stream.
 """
 import io
 import json
 import time
+import zipfile
 import urllib.error
 import urllib.parse
 import urllib.request
@@ -14,11 +17,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import websocket
-from PIL import Image
+from PIL import Image as PILImage
 
 from .frame import FLAG_CONVERGED, FLAG_MOVING, FrameError, FrameHeader, decode_frame
 
-__all__ = ["Client", "Stream", "Frame", "ServerError", "FrameError", "FrameHeader", "decode_frame"]
+__all__ = ["Client", "Stream", "Frame", "Image", "ServerError", "FrameError", "FrameHeader", "decode_frame",
+           "mode_params"]
 __version__ = "0.1.0"
 
 
@@ -32,8 +36,64 @@ class ServerError(RuntimeError):
 
 
 def _decode_image(payload):
-    with Image.open(io.BytesIO(payload)) as im:
+    with PILImage.open(io.BytesIO(payload)) as im:
         return np.asarray(im.convert("RGB"))
+
+
+def _png(rgb):
+    buf = io.BytesIO()
+    PILImage.fromarray(np.ascontiguousarray(rgb, dtype=np.uint8)).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+class Image(np.ndarray):
+    """A rendered picture: a height x width x 3 uint8 array that Jupyter shows inline
+    (``_repr_png_``); ``stats`` holds the render's stats."""
+
+    def __new__(cls, rgb, stats=None, png=None):
+        obj = np.asarray(rgb).view(cls)
+        obj.stats = stats or {}
+        obj._png = png
+        return obj
+
+    def __array_finalize__(self, obj):
+        self.stats = getattr(obj, "stats", {})
+        self._png = None  # a view or a computed array is another picture
+
+    def _repr_png_(self):
+        if self.ndim != 3 or self.shape[2] not in (3, 4):
+            return None
+        return self._png if self._png is not None else _png(np.asarray(self))
+
+
+def mode_params(mode=None, iso=None, clip=None, crop=None, jitter=None, slice=None):
+    """The rendering model's mode fields (sections 8-11) as the server's JSON takes them, only
+    those given: mode "dvr"|"mip"|"minip"|"iso"; iso in data units; clip a list of planes, each
+    {"normal": [x, y, z], "offset": d} or (nx, ny, nz, d), keeping n.p <= d; crop
+    (u0x, u0y, u0z, u1x, u1y, u1z) in texture coordinates; jitter a bool; slice
+    {"origin", "right", "up", "width"} in world space."""
+    out = {}
+    if mode is not None:
+        out["mode"] = str(mode)
+    if iso is not None:
+        out["iso"] = float(iso)
+    if clip is not None:
+        planes = []
+        for c in clip:
+            if isinstance(c, dict):
+                planes.append({"normal": [float(v) for v in c["normal"]], "offset": float(c["offset"])})
+            else:
+                nx, ny, nz, d = c
+                planes.append({"normal": [float(nx), float(ny), float(nz)], "offset": float(d)})
+        out["clip"] = planes
+    if crop is not None:
+        out["crop"] = [float(u) for u in crop]
+    if jitter is not None:
+        out["jitter"] = bool(jitter)
+    if slice is not None:
+        out["slice"] = {"origin": [float(v) for v in slice["origin"]], "right": [float(v) for v in slice["right"]],
+                        "up": [float(v) for v in slice["up"]], "width": float(slice["width"])}
+    return out
 
 
 @dataclass
@@ -43,6 +103,10 @@ class Frame:
     image: np.ndarray
     header: FrameHeader
     stats: dict = field(default_factory=dict)
+    payload: bytes = b""  # the encoded picture as it came (PNG or JPEG)
+
+    def _repr_png_(self):
+        return self.payload if self.codec == "png" and self.payload else _png(self.image)
 
     seq = property(lambda self: self.header.seq)
     input = property(lambda self: self.header.input)
@@ -97,10 +161,13 @@ class Client:
         return self._json(f"/api/v1/datasets/{urllib.parse.quote(dataset_id)}/histogram?bins={int(bins)}")
 
     def render_bytes(self, dataset, camera=None, tf=None, size=(512, 512), format="png", quality=90,
-                     full_res=False, shading=False, **params):
-        """POST /api/v1/render: (encoded image bytes, stats dict)."""
+                     full_res=False, shading=False, mode=None, iso=None, clip=None, crop=None, jitter=None,
+                     slice=None, **params):
+        """POST /api/v1/render: (encoded image bytes, stats dict). mode, iso, clip, crop, jitter
+        and slice as ``mode_params`` takes them; other keywords go into the body as they are."""
         body = {"dataset": dataset, "width": int(size[0]), "height": int(size[1]), "format": format,
-                "quality": int(quality), "full_res": bool(full_res), "shading": bool(shading), **params}
+                "quality": int(quality), "full_res": bool(full_res), "shading": bool(shading),
+                **mode_params(mode, iso, clip, crop, jitter, slice), **params}
         if camera is not None:
             body["camera"] = camera
         if tf is not None:
@@ -111,18 +178,40 @@ class Client:
         return data, stats
 
     def render(self, dataset, camera=None, tf=None, size=(512, 512), format="png", **kw):
-        """One converged frame as a numpy array: height x width x 3 uint8 for png and jpeg.
-        For exr use render_bytes (no EXR decoder is assumed on the client)."""
+        """One converged frame as an ``Image`` (a numpy array, height x width x 3 uint8, shown
+        inline in Jupyter) for png and jpeg; keywords as render_bytes takes them. For exr use
+        render_bytes (no EXR decoder is assumed on the client)."""
         if format == "exr":
             raise ValueError("render(format='exr'): use render_bytes and an EXR reader")
-        data, _ = self.render_bytes(dataset, camera=camera, tf=tf, size=size, format=format, **kw)
-        return _decode_image(data)
+        data, stats = self.render_bytes(dataset, camera=camera, tf=tf, size=size, format=format, **kw)
+        return Image(_decode_image(data), stats, data if format == "png" else None)
 
-    def stream(self, dataset, size=(256, 256), dpr=1.0, **options):
+    def stream(self, dataset, size=(256, 256), dpr=1.0, mode=None, iso=None, clip=None, crop=None, jitter=None,
+               **options):
         """A progressive stream on a dataset; options as the ``options`` message takes them
         (shading, quality={'moving': q, 'still': q}, still_format, moving_scale, moving_passes,
-        settle_ms, preview)."""
-        return Stream(self, dataset, size, dpr, options)
+        settle_ms, preview) and the mode fields (mode, iso, clip, crop, jitter) as
+        ``mode_params`` takes them."""
+        return Stream(self, dataset, size, dpr, {**options, **mode_params(mode, iso, clip, crop, jitter)})
+
+    def movie(self, job, poll=0.25, timeout=None):
+        """Runs a batch job (proto/batch-job.schema.json, the dataset by its catalog id) on the
+        server: POST /api/v1/jobs, polls its progress, and returns {frame name: PNG or EXR
+        bytes} from its frames.zip."""
+        body, _ = self._request("POST", "/api/v1/jobs", job)
+        st = json.loads(body)
+        deadline = time.monotonic() + (timeout or self.timeout)
+        while st["state"] in ("queued", "running"):
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"job {st['id']}: {st['frames_done']}/{st['frames_total']} frames after the timeout")
+            time.sleep(poll)
+            st = self._json(f"/api/v1/jobs/{st['id']}")
+        self.last_job = st
+        if st["state"] != "done":
+            raise ServerError(f"job {st['id']} failed: {st.get('error', st['state'])}")
+        data, _ = self._request("GET", f"/api/v1/jobs/{st['id']}/frames.zip")
+        with zipfile.ZipFile(io.BytesIO(data)) as z:
+            return {n: z.read(n) for n in sorted(z.namelist())}
 
 
 class Stream:
@@ -166,7 +255,7 @@ class Stream:
         if op == websocket.ABNF.OPCODE_BINARY:
             head, payload = decode_frame(data)
             self._send({"type": "ack", "seq": head.seq})
-            return Frame(_decode_image(payload), head)
+            return Frame(_decode_image(payload), head, payload=bytes(payload))
         if op == websocket.ABNF.OPCODE_CLOSE:
             raise ConnectionError("the server closed the stream")
         return json.loads(data.decode())
@@ -207,6 +296,10 @@ class Stream:
         i = self._id()
         self._send({"type": "options", **options, "id": i})
         return i
+
+    def set_modes(self, mode=None, iso=None, clip=None, crop=None, jitter=None):
+        """The mode fields (as ``mode_params`` takes them) in an options message; returns its id."""
+        return self.set_options(**mode_params(mode, iso, clip, crop, jitter))
 
     def next_frame(self, timeout=None):
         """The next frame, with its stats; raises ServerError on an error message."""
