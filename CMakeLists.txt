@@ -50,7 +50,7 @@ set(GRIDLEAP_VERSION_STRING ${PROJECT_VERSION})
 # spec to OUT (server/net/embed.cmake).
 function(gridleap_embed_proto OUT)
   file(GLOB files CONFIGURE_DEPENDS ${GRIDLEAP_ROOT}/proto/schemas/*.json ${GRIDLEAP_ROOT}/proto/openapi.json
-    ${GRIDLEAP_ROOT}/proto/frame.md)
+    ${GRIDLEAP_ROOT}/proto/batch-job.schema.json ${GRIDLEAP_ROOT}/proto/frame.md)
   string(REPLACE ";" "|" files_arg "${files}")
   add_custom_command(
     OUTPUT ${OUT}

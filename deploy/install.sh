@@ -6,7 +6,7 @@ PKGS=(
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers glslang-tools libglm-dev
   libopenexr-dev liblz4-dev libzstd-dev zlib1g-dev libtiff-dev libnifti2-dev libteem-dev
   libcli11-dev libboost1.81-dev nlohmann-json3-dev libvalijson-dev libturbojpeg0-dev
-  libspng-dev libgtest-dev libssl-dev libblosc-dev libcurl4-openssl-dev nginx-light unzip clang
+  libspng-dev libzip-dev libgtest-dev libssl-dev libblosc-dev libcurl4-openssl-dev nginx-light unzip clang
   libclang-rt-14-dev
 )
 missing=()

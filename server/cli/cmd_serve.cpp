@@ -11,7 +11,7 @@
 namespace {
 
 struct ServeArgs {
-  std::string data, listen = "127.0.0.1:8080", token, engine = "vulkan", web_root;
+  std::string data, listen = "127.0.0.1:8080", token, engine = "vulkan", web_root, jobs_dir;
   int max_sessions = 16, brick = 32, threads = 0, device = -1;
   uint64_t pool_mb = 256, cache_mb = 1024;
   double max_rate = 200;
@@ -43,6 +43,8 @@ gridleap::cli::Register reg("serve", 60, [](CLI::App& app, gridleap::cli::Runner
                   "'none' for none");
   sub->add_option("--web-root", a->web_root,
                   "folder of the web client (default: GRIDLEAP_WEB_ROOT, else the source tree's client/web)");
+  sub->add_option("--jobs-dir", a->jobs_dir,
+                  "folder for movie jobs' frames (POST /api/v1/jobs; default: a temporary folder, removed at exit)");
   sub->add_option("--max-msg-rate", a->max_rate, "client messages per second per session")->capture_default_str();
   run = [a] {
     using namespace gridleap;
@@ -64,6 +66,7 @@ gridleap::cli::Register reg("serve", 60, [](CLI::App& app, gridleap::cli::Runner
     else if (!a->procedural.empty())
       cfg.procedural = a->procedural;
     cfg.web_root = a->web_root;
+    cfg.jobs_dir = a->jobs_dir;
     // A deploy/bundle.sh launcher sets it: the binary has moved away from its source tree.
     if (cfg.web_root.empty())
       if (const char* w = std::getenv("GRIDLEAP_WEB_ROOT")) cfg.web_root = w;

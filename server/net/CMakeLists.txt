@@ -2,6 +2,8 @@
 # protocol. Boost.Beast stays inside this library; nothing below it includes a network header.
 file(GLOB NET_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 find_package(Boost 1.81 REQUIRED)
+# Movie jobs' frames.zip (Debian's libzip).
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 
 # proto/ (schemas and the OpenAPI document) is compiled in, so the server validates against
 # exactly the files the clients are tested with, wherever the binary runs.
@@ -15,6 +17,6 @@ target_include_directories(gridleap_net PUBLIC ${GRIDLEAP_ROOT}/server)
 target_compile_definitions(gridleap_net PRIVATE GRIDLEAP_WEB_ROOT="${GRIDLEAP_ROOT}/client/web"
   PUBLIC BOOST_ASIO_NO_DEPRECATED)
 target_link_libraries(gridleap_net
-  PUBLIC gridleap_render gridleap_image gridleap_store gridleap_core
-  PRIVATE Boost::headers Threads::Threads)
+  PUBLIC gridleap_batch gridleap_render gridleap_image gridleap_store gridleap_core
+  PRIVATE Boost::headers Threads::Threads PkgConfig::LIBZIP)
 gridleap_light_optimise(gridleap_net)

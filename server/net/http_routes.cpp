@@ -207,6 +207,60 @@ void render(const Shared& sh, const Request& req, const Send& send) {
                         sh->draining ? "server shutting down" : "render queue full"));
 }
 
+// POST /api/v1/jobs: a movie job queued (202, its status and where to poll).
+Response job_submit(SharedState& sh, const Request& req) {
+  if (req.method() != http::verb::post)
+    return error_response(req, http::status::method_not_allowed, "method", "POST only");
+  nlohmann::json body;
+  try {
+    body = nlohmann::json::parse(req.body());
+  } catch (const std::exception& e) {
+    return error_response(req, http::status::bad_request, "malformed_json", std::string("request body: ") + e.what());
+  }
+  try {
+    nlohmann::json st = sh.jobs.submit(body);
+    auto res = json_response(req, http::status::accepted, st);
+    res.set(http::field::location, "/api/v1/jobs/" + st["id"].get<std::string>());
+    return res;
+  } catch (const JobService::NotFound& e) {
+    return error_response(req, http::status::not_found, "unknown_dataset", e.what());
+  } catch (const JobService::Busy& e) {
+    return error_response(req, http::status::service_unavailable, "busy", e.what());
+  }
+}
+
+// GET /api/v1/jobs/ID (progress) and /api/v1/jobs/ID/frames.zip|frames.mp4 (the output).
+Response job(SharedState& sh, const Request& req, const std::string& rest) {
+  if (!is_get(req)) return get_only(req);
+  auto slash = rest.find('/');
+  std::string id = rest.substr(0, slash);
+  if (slash == std::string::npos) {
+    auto st = sh.jobs.status(id);
+    if (!st) return error_response(req, http::status::not_found, "unknown_job", "no job '" + id + "'");
+    return json_response(req, http::status::ok, *st);
+  }
+  std::string file = rest.substr(slash + 1);
+  if (file != "frames.zip" && file != "frames.mp4")
+    return error_response(req, http::status::not_found, "not_found", "no such endpoint: " + file);
+  bool known = false;
+  std::string path = sh.jobs.output(id, file, &known);
+  if (!known) return error_response(req, http::status::not_found, "unknown_job", "no job '" + id + "'");
+  if (path.empty()) {
+    auto st = sh.jobs.status(id);
+    std::string state = st ? (*st)["state"].get<std::string>() : "gone";
+    if (state == "done")  // only an mp4 can be missing from a finished job
+      return error_response(req, http::status::not_found, "no_mp4", "job '" + id + "' has no MP4: no ffmpeg on the server");
+    return error_response(req, http::status::conflict, "not_ready", "job '" + id + "' is " + state);
+  }
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return error_response(req, http::status::not_found, "unknown_job", "job '" + id + "' output is gone");
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  auto res = make_response(req, http::status::ok, ss.str(), file == "frames.zip" ? "application/zip" : "video/mp4");
+  res.set(http::field::content_disposition, "attachment; filename=\"" + id + "-" + file + "\"");
+  return res;
+}
+
 // The API behind the token; false when path is none of its endpoints.
 bool api(const Shared& sh, const Request& req, const std::string& path, const std::string& query,
          const Send& send) {
@@ -219,6 +273,10 @@ bool api(const Shared& sh, const Request& req, const std::string& path, const st
     send(dataset(*sh, req, path.substr(ds.size() + 1), query));
   else if (path == "/api/v1/render")
     render(sh, req, send);
+  else if (path == "/api/v1/jobs" || path == "/api/v1/jobs/")
+    send(job_submit(*sh, req));
+  else if (path.rfind("/api/v1/jobs/", 0) == 0)
+    send(job(*sh, req, path.substr(13)));
   else
     return false;
   return true;

@@ -100,6 +100,7 @@ void Server::stop() {
   sh.shutdown_sessions();
   // The render thread finishes its pass and answers waiting renders with 503.
   sh.render.stop();
+  sh.jobs.stop();  // the movie frame under way finishes; waiting jobs are dropped
   auto deadline = Clock::now() + std::chrono::milliseconds(1500);
   while (sh.streams.load() > 0 && Clock::now() < deadline) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   // Give answers in flight a moment to leave, then stop whatever is left.

@@ -24,6 +24,7 @@ struct ServerConfig {
   int io_threads = 2;
   double max_messages_per_second = 200;  // per session; bursts of twice that
   size_t max_http_renders = 16;          // queued or running POST /api/v1/render
+  std::string jobs_dir;  // movie jobs' output (POST /api/v1/jobs); empty: a private temporary folder
 };
 
 // True for 127.0.0.0/8, ::1 and "localhost".

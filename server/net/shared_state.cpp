@@ -9,7 +9,8 @@ namespace gridleap::net {
 SharedState::SharedState(ServerConfig c)
     : cfg(std::move(c)),
       catalog(cfg.data_dir, cfg.procedural, cfg.cache_mb << 20),
-      render(catalog, metrics, cfg.renderer, cfg.max_http_renders) {}
+      render(catalog, metrics, cfg.renderer, cfg.max_http_renders),
+      jobs(catalog, cfg.renderer, cfg.jobs_dir) {}
 
 bool SharedState::bearer_ok(const Request& req) const {
   if (cfg.token.empty()) return true;

@@ -1,6 +1,6 @@
 #pragma once
 // What every connection of one server shares: its configuration, the catalog, metrics, schemas
-// and render service, the drain flag, and the live stream sessions (so stop() can close them).
+// render service and movie jobs, the drain flag, and the live stream sessions (so stop() can close them).
 #include <atomic>
 #include <cstdint>
 #include <map>
@@ -10,6 +10,7 @@
 
 #include "net/beast.h"
 #include "net/catalog.h"
+#include "net/job_service.h"
 #include "net/metrics.h"
 #include "net/protocol.h"
 #include "net/render_service.h"
@@ -28,6 +29,7 @@ class SharedState {
   Metrics metrics;
   Schemas schemas;
   RenderService render;
+  JobService jobs;
   std::atomic<bool> draining{false};
   std::atomic<int> streams{0};  // slots taken, from upgrade to session end
 
