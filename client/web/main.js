@@ -75,7 +75,7 @@ state.renderBody = (width, height) => ({
 function sendOptions() {
   const o = { shading: state.shading };
   Object.assign(o, pick(modeFields(true), state.caps.stream));
-  send(msg.options(o));
+  send(msg.options({ ...o, id: nextId() }));
 }
 function noteUnsupported() {
   const missing = modesUnsupported(modeFields(false), state.caps.stream);

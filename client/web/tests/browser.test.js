@@ -99,11 +99,12 @@ async function shot(page, name) {
   await page.screenshot({ path: join(artefacts, `${name}.png`) });
 }
 
-// Resolves once the page shows a converged still newer than input `after`; returns its input.
+// Resolves once the page shows the converged still of its newest update (newer than input
+// `after`); returns its input.
 async function converged(page, after = 0) {
   await page.waitForFunction((a) => {
     const g = window.gridleap;
-    return g && g.last && g.last.converged && g.last.input > a && g.frames > 0;
+    return g && g.last && g.last.converged && g.last.input > a && g.last.input >= g.nextId - 1 && g.frames > 0;
   }, after, { timeout: 120000, polling: 50 });
   await page.waitForTimeout(150); // the drawImage of that frame
   return page.evaluate(() => window.gridleap.last.input);
