@@ -143,6 +143,13 @@ export class SliceViews {
     v.marks.height = H;
     const g = v.marks.getContext("2d");
     g.clearRect(0, 0, W, H);
+    if (!this.enabled) {
+      g.fillStyle = "#888";
+      g.font = `${Math.round(12 * (window.devicePixelRatio || 1))}px system-ui, sans-serif`;
+      g.textAlign = "center";
+      g.fillText("this server renders no slices", W / 2, H / 2);
+      return;
+    }
     if (!this.info) return;
     const plane = slicePlane(this.info, v.axis, this.centre, W, H);
     const { right, up } = AXES[v.axis];
