@@ -22,7 +22,7 @@ from PIL import Image as PILImage
 from .frame import FLAG_CONVERGED, FLAG_MOVING, FrameError, FrameHeader, decode_frame
 
 __all__ = ["Client", "Stream", "Frame", "Image", "ServerError", "FrameError", "FrameHeader", "decode_frame",
-           "mode_params"]
+           "mode_fields"]
 __version__ = "0.1.0"
 
 
@@ -66,7 +66,7 @@ class Image(np.ndarray):
         return self._png if self._png is not None else _png(np.asarray(self))
 
 
-def mode_params(mode=None, iso=None, clip=None, crop=None, jitter=None, slice=None):
+def mode_fields(mode=None, iso=None, clip=None, crop=None, jitter=None, slice=None):
     """The rendering model's mode fields (sections 8-11) as the server's JSON takes them, only
     those given: mode "dvr"|"mip"|"minip"|"iso"; iso in data units; clip a list of planes, each
     {"normal": [x, y, z], "offset": d} or (nx, ny, nz, d), keeping n.p <= d; crop
@@ -164,10 +164,10 @@ class Client:
                      full_res=False, shading=False, mode=None, iso=None, clip=None, crop=None, jitter=None,
                      slice=None, **params):
         """POST /api/v1/render: (encoded image bytes, stats dict). mode, iso, clip, crop, jitter
-        and slice as ``mode_params`` takes them; other keywords go into the body as they are."""
+        and slice as ``mode_fields`` takes them; other keywords go into the body as they are."""
         body = {"dataset": dataset, "width": int(size[0]), "height": int(size[1]), "format": format,
                 "quality": int(quality), "full_res": bool(full_res), "shading": bool(shading),
-                **mode_params(mode, iso, clip, crop, jitter, slice), **params}
+                **mode_fields(mode, iso, clip, crop, jitter, slice), **params}
         if camera is not None:
             body["camera"] = camera
         if tf is not None:
@@ -191,8 +191,8 @@ class Client:
         """A progressive stream on a dataset; options as the ``options`` message takes them
         (shading, quality={'moving': q, 'still': q}, still_format, moving_scale, moving_passes,
         settle_ms, preview) and the mode fields (mode, iso, clip, crop, jitter) as
-        ``mode_params`` takes them."""
-        return Stream(self, dataset, size, dpr, {**options, **mode_params(mode, iso, clip, crop, jitter)})
+        ``mode_fields`` takes them."""
+        return Stream(self, dataset, size, dpr, {**options, **mode_fields(mode, iso, clip, crop, jitter)})
 
     def movie(self, job, poll=0.25, timeout=None):
         """Runs a batch job (proto/batch-job.schema.json, the dataset by its catalog id) on the
@@ -298,8 +298,8 @@ class Stream:
         return i
 
     def set_modes(self, mode=None, iso=None, clip=None, crop=None, jitter=None):
-        """The mode fields (as ``mode_params`` takes them) in an options message; returns its id."""
-        return self.set_options(**mode_params(mode, iso, clip, crop, jitter))
+        """The mode fields (as ``mode_fields`` takes them) in an options message; returns its id."""
+        return self.set_options(**mode_fields(mode, iso, clip, crop, jitter))
 
     def next_frame(self, timeout=None):
         """The next frame, with its stats; raises ServerError on an error message."""

@@ -28,8 +28,8 @@ def server_knows(server, *fields):
     return all(f in props for f in fields)
 
 
-def test_mode_params_are_the_servers_json():
-    p = gridleap.mode_params(mode="mip", iso=3, clip=[(0, 0, 1, 0.25), {"normal": (1, 0, 0), "offset": -0.1}],
+def test_mode_fields_are_the_servers_json():
+    p = gridleap.mode_fields(mode="mip", iso=3, clip=[(0, 0, 1, 0.25), {"normal": (1, 0, 0), "offset": -0.1}],
                              crop=(0, 0, 0, 1, 0.5, 1), jitter=1,
                              slice={"origin": (0, 0, 0), "right": (1, 0, 0), "up": (0, 1, 0), "width": 1})
     assert p == {"mode": "mip", "iso": 3.0,
@@ -37,7 +37,7 @@ def test_mode_params_are_the_servers_json():
                  "crop": [0.0, 0.0, 0.0, 1.0, 0.5, 1.0], "jitter": True,
                  "slice": {"origin": [0.0, 0.0, 0.0], "right": [1.0, 0.0, 0.0], "up": [0.0, 1.0, 0.0], "width": 1.0}}
     assert json.loads(json.dumps(p)) == p
-    assert gridleap.mode_params() == {}
+    assert gridleap.mode_fields() == {}
 
 
 def test_render_and_frames_show_inline(server):
