@@ -181,6 +181,38 @@ async function dragMouse(page, x0, y0, x1, y1) {
   await page.mouse.up();
 }
 
+// After each step, changed(what) waits for the converged still and asserts it is a picture not
+// seen before on this page (screenshot PREFIX-what); settle() only waits.
+async function watchPicture(page, prefix) {
+  let input = await converged(page);
+  const seen = [(await picture(page)).hash];
+  return {
+    settle: async () => { input = await converged(page, input); },
+    changed: async (what) => {
+      input = await converged(page, input);
+      const p = await picture(page);
+      assert.ok(!seen.includes(p.hash), `${what} did not change the picture`);
+      seen.push(p.hash);
+      await shot(page, `${prefix}-${what.replace(/ /g, "-")}`);
+    },
+  };
+}
+
+// The scene the 3D view shows, as the page holds it.
+const sceneOf = (page) => page.evaluate(() => ({
+  camera: window.gridleap.camera.toJSON(), tf: window.gridleap.tfEditor.tf(), shading: window.gridleap.shading,
+}));
+
+// A page on marschner-lobb with the given inputs filled in; clicks `button` and returns the bytes
+// of the download it makes.
+async function downloadFromButton(button, inputs) {
+  const page = await openPage("#dataset=marschner-lobb", { downloads: true });
+  await converged(page);
+  for (const [sel, v] of Object.entries(inputs)) await page.fill(sel, v);
+  const [dl] = await Promise.all([page.waitForEvent("download", { timeout: 120000 }), page.click(button)]);
+  return { page, bytes: readFileSync(await dl.path()) };
+}
+
 test("page loads and streams a picture that is not blank", async () => {
   const page = await openPage("#dataset=marschner-lobb");
   assert.equal(await page.title(), "gridleap");
@@ -225,15 +257,7 @@ test("opens on the store, with a TF from its histogram that leaves the backgroun
 
 test("a drag, a colour map, an opacity point, a colour point and shading each change the picture", async () => {
   const page = await openPage("#dataset=marschner-lobb");
-  let input = await converged(page);
-  const seen = [(await picture(page)).hash];
-  const changed = async (what) => {
-    input = await converged(page, input);
-    const p = await picture(page);
-    assert.ok(!seen.includes(p.hash), `${what} did not change the picture`);
-    seen.push(p.hash);
-    await shot(page, `control-${what.replace(/ /g, "-")}`);
-  };
+  const { changed, settle } = await watchPicture(page, "control");
   const box = await page.locator("#view").boundingBox();
   await dragMouse(page, box.x + box.width / 2, box.y + box.height / 2, box.x + box.width / 2 + 80, box.y + box.height / 2 + 20);
   await changed("drag");
@@ -267,19 +291,11 @@ test("a drag, a colour map, an opacity point, a colour point and shading each ch
 test("mode, iso value, crop, clip plane and jitter each change the picture", async (t) => {
   if (needsModes(t)) return;
   const page = await openPage("#dataset=marschner-lobb");
-  let input = await converged(page);
-  const seen = [(await picture(page)).hash];
-  const changed = async (what) => {
-    input = await converged(page, input);
-    const p = await picture(page);
-    assert.ok(!seen.includes(p.hash), `${what} did not change the picture`);
-    seen.push(p.hash);
-    await shot(page, `mode-${what.replace(/ /g, "-")}`);
-  };
+  const { changed, settle } = await watchPicture(page, "mode");
   await page.uncheck("#jitter");
   await changed("jitter off");
   await page.check("#jitter");
-  input = await converged(page, input);
+  await settle();
   for (const m of ["mip", "minip", "iso"]) {
     await page.selectOption("#mode", m);
     await changed(m);
@@ -287,7 +303,7 @@ test("mode, iso value, crop, clip plane and jitter each change the picture", asy
   await page.locator("#iso").evaluate((el) => { el.value = String(Number(el.min) + 0.3 * (el.max - el.min)); el.dispatchEvent(new Event("input")); });
   await changed("iso value");
   await page.selectOption("#mode", "dvr");
-  input = await converged(page, input);
+  await settle();
   await page.locator(".crop[data-axis='0'] input >> nth=0").evaluate((el) => { el.value = "0.5"; el.dispatchEvent(new Event("input")); });
   await changed("crop");
   await page.check("#clip-on");
@@ -305,7 +321,7 @@ test("a MIP canvas matches the HTTP render of the same state to 40 dB", async (t
   const page = await openPage("#dataset=marschner-lobb&mode=mip");
   await converged(page);
   const p = await picture(page, true);
-  const s = await page.evaluate(() => ({ camera: window.gridleap.camera.toJSON(), tf: window.gridleap.tfEditor.tf() }));
+  const s = await sceneOf(page);
   const png = await httpRender({ dataset: "marschner-lobb", camera: s.camera, tf: s.tf, width: p.w, height: p.h, format: "png", mode: "mip", jitter: true });
   const ref = await decodeInPage(page, png.toString("base64"));
   const db = psnr(p.rgb, ref.rgb);
@@ -395,13 +411,8 @@ test("each slice view is the slice render of its plane; the wheel and a click mo
 });
 
 test("Save image downloads the converged frame at the chosen size", async () => {
-  const page = await openPage("#dataset=marschner-lobb", { downloads: true });
-  await converged(page);
-  await page.fill("#out-w", "96");
-  await page.fill("#out-h", "64");
-  const [dl] = await Promise.all([page.waitForEvent("download"), page.click("#save-image")]);
-  const got = readFileSync(await dl.path());
-  const s = await page.evaluate(() => ({ camera: window.gridleap.camera.toJSON(), tf: window.gridleap.tfEditor.tf(), shading: window.gridleap.shading }));
+  const { page, bytes: got } = await downloadFromButton("#save-image", { "#out-w": "96", "#out-h": "64" });
+  const s = await sceneOf(page);
   const body = { dataset: "marschner-lobb", camera: s.camera, tf: s.tf, shading: s.shading, width: 96, height: 64, format: "png" };
   if (caps.jitter) body.jitter = true; // the 3D view's default
   const want = await httpRender(body);
@@ -414,19 +425,14 @@ test("Save image downloads the converged frame at the chosen size", async () => 
 });
 
 test("Make movie renders an orbit from the view as a server job and downloads its frames", async () => {
-  const page = await openPage("#dataset=marschner-lobb", { downloads: true });
-  await converged(page);
-  await page.fill("#out-w", "40");
-  await page.fill("#out-h", "32");
-  await page.fill("#movie-frames", "4");
-  const [dl] = await Promise.all([page.waitForEvent("download", { timeout: 120000 }), page.click("#make-movie")]);
-  const zip = readZip(readFileSync(await dl.path()));
+  const { page, bytes } = await downloadFromButton("#make-movie", { "#out-w": "40", "#out-h": "32", "#movie-frames": "4" });
+  const zip = readZip(bytes);
   assert.deepEqual([...zip.keys()].sort(), ["frame_00000.png", "frame_00001.png", "frame_00002.png", "frame_00003.png"]);
   const st = await page.evaluate(() => window.gridleap.movie.status);
   assert.equal(st.state, "done");
   assert.equal(st.frames_done, 4);
   // Frame 0 is the view itself; frame 2 is half way round.
-  const s = await page.evaluate(() => ({ camera: window.gridleap.camera.toJSON(), tf: window.gridleap.tfEditor.tf() }));
+  const s = await sceneOf(page);
   const body = { dataset: "marschner-lobb", camera: s.camera, tf: s.tf, width: 40, height: 32, format: "png" };
   if (JSON.stringify(await page.evaluate(() => window.gridleap.movieJob())).includes('"jitter":true')) body.jitter = true;
   const view0 = await decodeInPage(page, (await httpRender(body)).toString("base64"));
