@@ -249,11 +249,14 @@ Response job(SharedState& sh, const Request& req, const std::string& rest) {
     auto st = sh.jobs.status(id);
     std::string state = st ? (*st)["state"].get<std::string>() : "gone";
     if (state == "done")  // only an mp4 can be missing from a finished job
-      return error_response(req, http::status::not_found, "no_mp4", "job '" + id + "' has no MP4: no ffmpeg on the server");
-    return error_response(req, http::status::conflict, "not_ready", "job '" + id + "' is " + state);
+      return error_response(req, http::status::not_found, "no_mp4",
+                            "job '" + id + "' has no MP4 (no ffmpeg on the server, frames not PNG, or ffmpeg failed)");
+    return error_response(req, http::status::conflict, "not_ready",
+                          "job '" + id + "' is " + state);
   }
   std::ifstream f(path, std::ios::binary);
-  if (!f) return error_response(req, http::status::not_found, "unknown_job", "job '" + id + "' output is gone");
+  if (!f)
+    return error_response(req, http::status::not_found, "unknown_job", "job '" + id + "' output is gone");
   std::ostringstream ss;
   ss << f.rdbuf();
   auto res = make_response(req, http::status::ok, ss.str(), file == "frames.zip" ? "application/zip" : "video/mp4");

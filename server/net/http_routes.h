@@ -1,7 +1,7 @@
 #pragma once
 // The HTTP side of the server, one request at a time: health and proto/ documents, the REST API
-// (/api/v1/datasets, /api/v1/render, /api/v1/jobs, /metrics, behind the bearer token) and the web client's
-// files. The session that read the request owns the connection; these only build answers.
+// (/api/v1/datasets, /api/v1/render, /api/v1/jobs, /metrics, behind the bearer token) and the
+// web client's files. The session that read the request owns the connection; these only build answers.
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
