@@ -257,10 +257,19 @@ test("opens on the store, with a TF from its histogram that leaves the backgroun
 
 test("a drag, a colour map, an opacity point, a colour point and shading each change the picture", async () => {
   const page = await openPage("#dataset=marschner-lobb");
-  const { changed, settle } = await watchPicture(page, "control");
+  const { changed } = await watchPicture(page, "control");
+  const triad = () => page.locator("#triad").evaluate((c) => {
+    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let h = 0, lit = 0;
+    for (let i = 0; i < d.length; i += 4) { h = (h * 31 + d[i] + 7 * d[i + 1] + 13 * d[i + 2]) >>> 0; if (d[i + 3]) lit++; }
+    return { h, lit };
+  });
+  const triad0 = await triad();
+  assert.ok(triad0.lit > 20, "no orientation triad");
   const box = await page.locator("#view").boundingBox();
   await dragMouse(page, box.x + box.width / 2, box.y + box.height / 2, box.x + box.width / 2 + 80, box.y + box.height / 2 + 20);
   await changed("drag");
+  assert.notEqual((await triad()).h, triad0.h, "the triad did not turn with the camera");
   await page.selectOption("#preset", "hot");
   await changed("colour map");
   // A new opacity point high above the middle of the histogram.
@@ -424,7 +433,7 @@ test("Save image downloads the converged frame at the chosen size", async () => 
   await page.closeAll();
 });
 
-test("Make movie renders an orbit from the view as a server job and downloads its frames", async () => {
+test("Make movie renders an orbit from the view, and recorded keyframes, as server jobs and downloads the frames", async () => {
   const { page, bytes } = await downloadFromButton("#make-movie", { "#out-w": "40", "#out-h": "32", "#movie-frames": "4" });
   const zip = readZip(bytes);
   assert.deepEqual([...zip.keys()].sort(), ["frame_00000.png", "frame_00001.png", "frame_00002.png", "frame_00003.png"]);
@@ -442,6 +451,23 @@ test("Make movie renders an orbit from the view as a server job and downloads it
   assert.ok(psnr(f0.rgb, view0.rgb) >= 40, `frame 0 vs the view: ${psnr(f0.rgb, view0.rgb).toFixed(1)} dB`);
   assert.ok(psnr(f2.rgb, view0.rgb) < 40, "frame 2 looks like frame 0");
   await shot(page, "make-movie");
+  // Recorded keyframes: the first and the last frame are the two recorded views.
+  await page.click("#record-key");
+  const box = await page.locator("#view").boundingBox();
+  await dragMouse(page, box.x + 40, box.y + 60, box.x + 160, box.y + 100);
+  await converged(page, await page.evaluate(() => window.gridleap.last.input));
+  await page.click("#record-key");
+  const keys = await page.evaluate(() => window.gridleap.keys);
+  await page.selectOption("#movie-path", "keyframes");
+  await page.fill("#movie-frames", "3");
+  const [dl] = await Promise.all([page.waitForEvent("download", { timeout: 120000 }), page.click("#make-movie")]);
+  const kz = readZip(readFileSync(await dl.path()));
+  assert.equal(kz.size, 3);
+  for (const [name, cam] of [["frame_00000.png", keys[0]], ["frame_00002.png", keys[1]]]) {
+    const want = await decodeInPage(page, (await httpRender({ ...body, camera: cam })).toString("base64"));
+    const got = await decodeInPage(page, kz.get(name).toString("base64"));
+    assert.ok(psnr(got.rgb, want.rgb) >= 40, `${name} vs its keyframe: ${psnr(got.rgb, want.rgb).toFixed(1)} dB`);
+  }
   await page.closeAll();
 });
 
