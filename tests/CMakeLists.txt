@@ -42,4 +42,9 @@ if(EXISTS ${GRIDLEAP_ROOT}/client/python/pyproject.toml)
            ${GRIDLEAP_ROOT}/client/python/tests)
   set_tests_properties(python_client PROPERTIES TIMEOUT 600
     ENVIRONMENT "GRIDLEAP_BIN=$<TARGET_FILE:gridleap>")
+  # deploy/k8s against the Kubernetes schemas (kubernetes-validate) and a real gridleap serve.
+  add_test(NAME deploy_k8s COMMAND ${GRIDLEAP_PYENV}/bin/python -m pytest -q -p no:cacheprovider
+           ${GRIDLEAP_ROOT}/tests/deploy)
+  set_tests_properties(deploy_k8s PROPERTIES TIMEOUT 300
+    ENVIRONMENT "GRIDLEAP_BIN=$<TARGET_FILE:gridleap>")
 endif()

@@ -237,7 +237,8 @@ Job parse_job(const nlohmann::json& j, const std::string& where, const std::stri
     job.digest = buf;
   }
   job.dataset = j["dataset"].get<std::string>();
-  if (job.dataset.rfind("procedural:", 0) != 0) {
+  // Only a plain path is relative to the job file; procedural specs and URLs are taken as they are.
+  if (job.dataset.rfind("procedural:", 0) != 0 && job.dataset.find("://") == std::string::npos) {
     std::filesystem::path p(job.dataset);
     if (p.is_relative() && !base_dir.empty()) job.dataset = (std::filesystem::path(base_dir) / p).string();
   }

@@ -9,6 +9,7 @@
 #include "cli/command.h"
 #include "core/error.h"
 #include "image/encode.h"
+#include "store/transport_figures.h"
 
 namespace {
 
@@ -129,8 +130,8 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
     out["cache"] = {{"hits", cs.hits}, {"misses", cs.misses}, {"evictions", cs.evictions},
                     {"bytes", cs.bytes}, {"capacity", cs.capacity}, {"io_ms", cs.io_ms},
                     {"decompress_ms", cs.decompress_ms}};
-    out["transport"] = {{"requests", cs.fetch_requests}, {"bytes", cs.fetch_bytes},
-                        {"retries", cs.fetch_retries}, {"latency_ms", cs.fetch_ms}};
+    out["transport"] = transport_json(cs);
+    if (auto d = disk_cache_json(); !d.is_null()) out["disk_cache"] = d;
     out["all_converged"] = all_converged;
     out["peak_rss_bytes"] = peak_rss_bytes();
     out["peak_rss_mb"] = double(peak_rss_bytes()) / (1 << 20);

@@ -15,6 +15,7 @@
 #include "image/encode.h"
 #include "render/frame_renderer.h"
 #include "store/brick_source.h"
+#include "store/transport_figures.h"
 
 namespace {
 
@@ -139,8 +140,8 @@ int run_render(const RenderArgs& a) {
     auto j = st.to_json();
     CacheStats cs = src->cache_stats();
     if (cs.fetch_requests > 0)
-      j["transport"] = {{"requests", cs.fetch_requests}, {"bytes", cs.fetch_bytes},
-                        {"retries", cs.fetch_retries}, {"latency_ms", cs.fetch_ms}};
+      j["transport"] = transport_json(cs);
+    if (auto d = disk_cache_json(); !d.is_null()) j["disk_cache"] = d;
     std::string s = j.dump(2) + "\n";
     write_file_atomic(a.stats, std::vector<uint8_t>(s.begin(), s.end()));
   }

@@ -11,7 +11,7 @@
 namespace {
 
 struct ServeArgs {
-  std::string data, listen = "127.0.0.1:8080", token, engine = "vulkan", web_root;
+  std::string data, catalog, listen = "127.0.0.1:8080", token, engine = "vulkan", web_root;
   int max_sessions = 16, brick = 32, threads = 0, device = -1;
   uint64_t pool_mb = 256, cache_mb = 1024;
   double max_rate = 200;
@@ -21,7 +21,12 @@ struct ServeArgs {
 gridleap::cli::Register reg("serve", 60, [](CLI::App& app, gridleap::cli::Runner& run) {
   auto a = std::make_shared<ServeArgs>();
   auto* sub = app.add_subcommand("serve", "Serve datasets to browsers and scripts over HTTP and WebSocket");
-  sub->add_option("--data", a->data, "folder of stores (*.glstore); each is a dataset named by its file name");
+  sub->add_option("--data", a->data,
+                  "folder of stores and OME-Zarr images (told by content); each is a dataset named by its file "
+                  "name less .glstore, .ome.zarr or .zarr");
+  sub->add_option("--catalog", a->catalog,
+                  "FILE.json naming datasets by id: SOURCE (path or URL), channel, time step, default TF "
+                  "(docs/server.md); clients see the ids only");
   sub->add_option("--listen", a->listen, "ADDRESS:PORT (loopback by default; others need --token)")
       ->capture_default_str();
   sub->add_option("--token", a->token, "required of every API call and stream (Bearer header or hello); "
@@ -49,6 +54,7 @@ gridleap::cli::Register reg("serve", 60, [](CLI::App& app, gridleap::cli::Runner
     net::ServerConfig cfg;
     net::parse_listen(a->listen, &cfg.host, &cfg.port);
     cfg.data_dir = a->data;
+    cfg.catalog_file = a->catalog;
     cfg.token = a->token;
     if (cfg.token.empty())
       if (const char* t = std::getenv("GRIDLEAP_TOKEN")) cfg.token = t;

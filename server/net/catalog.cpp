@@ -2,13 +2,48 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 
 #include "core/error.h"
+#include "net/protocol.h"
+#include "store/object_store.h"
+#include "store/store_format.h"
+#include "store/zarr_source.h"
 
 namespace fs = std::filesystem;
 
 namespace gridleap::net {
+
+namespace {
+
+bool ends_with(const std::string& s, const std::string& tail) {
+  return s.size() > tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
+}
+
+// Replaces every occurrence of what in s by with.
+void replace_all(std::string& s, const std::string& what, const std::string& with) {
+  if (what.empty()) return;
+  for (size_t pos = s.find(what); pos != std::string::npos; pos = s.find(what, pos + with.size()))
+    s.replace(pos, what.size(), with);
+}
+
+}  // namespace
+
+std::string data_entry_kind(const std::string& path) {
+  std::error_code ec;
+  if (fs::is_regular_file(path, ec)) {
+    char magic[sizeof store::kMagic] = {};
+    std::ifstream f(path, std::ios::binary);
+    f.read(magic, sizeof magic);
+    bool store = f.gcount() == std::streamsize(sizeof magic) && std::memcmp(magic, store::kMagic, sizeof magic) == 0;
+    return store ? "store" : "";
+  }
+  if (fs::is_directory(path, ec) && is_ome_zarr(path)) return "ome-zarr";
+  return "";
+}
 
 bool Catalog::valid_id(const std::string& id) {
   if (id.empty() || id.size() > 128) return false;
@@ -18,71 +53,171 @@ bool Catalog::valid_id(const std::string& id) {
   });
 }
 
-Catalog::Catalog(std::string data_dir, std::vector<std::string> procedural, uint64_t cache_bytes)
+Catalog::Entry Catalog::plain_entry(const std::string& spec, const std::string& kind) {
+  Entry e;
+  e.spec = e.location = spec;
+  e.kind = kind;
+  return e;
+}
+
+Catalog::Catalog(std::string data_dir, std::vector<std::string> procedural, uint64_t cache_bytes,
+                 const std::string& catalog_file)
     : data_dir_(std::move(data_dir)), cache_bytes_(cache_bytes) {
   for (auto& spec : procedural) {
     const std::string pre = "procedural:";
     if (spec.rfind(pre, 0) != 0) throw UsageError("--procedural: '" + spec + "' is not procedural:NAME?...");
     std::string id = spec.substr(pre.size(), spec.find('?') - pre.size());
     if (!valid_id(id)) throw UsageError("--procedural: bad name in '" + spec + "'");
-    procedural_[id] = spec;
+    fixed_[id] = plain_entry(spec, "procedural");
   }
   if (!data_dir_.empty() && !fs::is_directory(data_dir_))
     throw UsageError("--data: '" + data_dir_ + "' is not a folder");
+  if (!catalog_file.empty()) load_file(catalog_file, Schemas());
   std::lock_guard lk(mu_);
   rescan_locked();
 }
 
+Catalog::~Catalog() = default;
+
+void Catalog::load_file(const std::string& path, const Schemas& schemas) {
+  std::ifstream f(path);
+  if (!f) throw UsageError("--catalog: cannot read '" + path + "'");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(f);
+  } catch (const nlohmann::json::exception& e) {
+    throw UsageError("--catalog: " + path + ": not valid JSON (" + e.what() + ")");
+  }
+  schemas.validate("catalog", j, "--catalog: " + path);
+  const fs::path base = fs::path(path).parent_path();
+  for (auto& [id, d] : j["datasets"].items()) {
+    const std::string where = "--catalog: " + path + ": datasets." + id;
+    if (fixed_.count(id)) throw UsageError(where + ": the id is taken by a --procedural dataset");
+    Entry e;
+    e.location = d["source"].get<std::string>();
+    // A plain path is relative to the catalog file; URLs and procedural specs are as they are.
+    if (e.location.rfind("procedural:", 0) != 0 && e.location.find("://") == std::string::npos &&
+        fs::path(e.location).is_relative())
+      e.location = (base / e.location).string();
+    e.spec = e.location;
+    e.kind = e.location.rfind("procedural:", 0) == 0 ? "procedural" : "";
+    if (d.contains("channel") || d.contains("time")) {
+      e.selection = true;
+      e.spec += "?c=" + std::to_string(d.value("channel", 0)) + "&t=" + std::to_string(d.value("time", 0));
+    }
+    if (d.contains("tf")) {
+      try {
+        e.tf = tf_from_json(d["tf"], where + ".tf");
+      } catch (const Error& err) {
+        throw UsageError(err.what());
+      }
+      e.tf_json = d["tf"];
+    }
+    if (d.contains("title")) e.title = d["title"];
+    fixed_[id] = std::move(e);
+  }
+}
+
 void Catalog::rescan_locked() {
-  std::map<std::string, std::string> specs = procedural_;
+  std::map<std::string, Entry> entries = fixed_;
   if (!data_dir_.empty()) {
     std::error_code ec;
-    for (auto& e : fs::directory_iterator(data_dir_, ec)) {
-      if (e.path().extension() != ".glstore") continue;
-      std::string id = e.path().stem().string();
-      if (!valid_id(id) || procedural_.count(id)) continue;  // procedural names win
-      specs[id] = e.path().string();
+    for (auto& de : fs::directory_iterator(data_dir_, ec)) {
+      std::string name = de.path().filename().string();
+      // Hidden files and the partial outputs of an import or export under way are not datasets.
+      if (name.empty() || name[0] == '.' || ends_with(name, ".partial")) continue;
+      std::string kind = data_entry_kind(de.path().string());
+      if (kind.empty()) continue;
+      std::string id = name;
+      for (const char* ext : {".glstore", ".ome.zarr", ".zarr"})
+        if (ends_with(id, ext)) {
+          id.resize(id.size() - std::strlen(ext));
+          break;
+        }
+      if (!valid_id(id) || entries.count(id)) continue;  // procedural and catalog-file names win
+      entries[id] = plain_entry(de.path().string(), kind);
     }
   }
-  // A store that went away closes once its sessions let go of it.
+  // A source that went away (or whose entry changed) closes once its sessions let go of it.
   for (auto it = open_.begin(); it != open_.end();)
-    if (!specs.count(it->first) || specs[it->first] != it->second->info().spec) {
+    if (!entries.count(it->first) || entries[it->first].spec != it->second->info().spec) {
       histograms_.erase(it->first);
       it = open_.erase(it);
     } else {
       ++it;
     }
-  specs_ = std::move(specs);
+  entries_ = std::move(entries);
 }
 
 std::vector<std::string> Catalog::ids() {
   std::lock_guard lk(mu_);
   rescan_locked();
   std::vector<std::string> r;
-  for (auto& [id, spec] : specs_) r.push_back(id);
+  for (auto& [id, e] : entries_) r.push_back(id);
   return r;
 }
 
 bool Catalog::contains(const std::string& id) {
   if (!valid_id(id)) return false;
   std::lock_guard lk(mu_);
-  if (!specs_.count(id)) rescan_locked();
-  return specs_.count(id) > 0;
+  if (!entries_.count(id)) rescan_locked();
+  return entries_.count(id) > 0;
 }
 
 std::shared_ptr<BrickSource> Catalog::source(const std::string& id) {
   std::unique_lock lk(mu_);
-  if (!valid_id(id) || (!specs_.count(id) && (rescan_locked(), !specs_.count(id))))
+  if (!valid_id(id) || (!entries_.count(id) && (rescan_locked(), !entries_.count(id))))
     throw UsageError("dataset '" + id + "' is not in the catalog");
   auto it = open_.find(id);
   if (it != open_.end()) return it->second;
-  std::string spec = specs_[id];
+  Entry e = entries_[id];
   lk.unlock();
   // Opening reads a store's index: not under the lock, so other datasets are not held up.
-  auto src = open_source(spec, cache_bytes_);
+  std::shared_ptr<BrickSource> src;
+  try {
+    if (e.selection && !is_ome_zarr(e.location))
+      throw Error(e.location + ": channel and time select within an OME-Zarr image, and this is none");
+    src = open_source(e.spec, cache_bytes_);
+  } catch (const UsageError& err) {
+    throw UsageError(public_message(id, err.what()));
+  } catch (const std::exception& err) {
+    throw Error(public_message(id, err.what()));
+  }
   lk.lock();
   auto [pos, inserted] = open_.emplace(id, src);
   return pos->second;
+}
+
+std::optional<TransferFunction> Catalog::default_tf(const std::string& id) {
+  std::lock_guard lk(mu_);
+  auto it = entries_.find(id);
+  return it == entries_.end() ? std::nullopt : it->second.tf;
+}
+
+std::string Catalog::public_message(const std::string& id, const std::string& msg) {
+  std::optional<Entry> e;
+  {
+    std::lock_guard lk(mu_);
+    auto it = entries_.find(id);
+    if (it != entries_.end()) e = it->second;
+  }
+  if (!e || e->kind == "procedural") return msg;
+  std::fprintf(stderr, "gridleap serve: dataset '%s': %s\n", id.c_str(), msg.c_str());
+  // The location as written, and as the transport names it in messages (no credentials).
+  std::vector<std::string> forms = {e->spec, e->location};
+  try {
+    std::string shown = open_object_store(e->location)->url("");
+    if (!shown.empty() && shown.back() == '/') shown.pop_back();
+    forms.push_back(shown);
+  } catch (const std::exception&) {
+  }
+  std::string out = msg;
+  const std::string named = "dataset '" + id + "'";
+  for (auto& f : forms) {
+    replace_all(out, f + "/", named + ", object ");
+    replace_all(out, f, named);
+  }
+  return out;
 }
 
 nlohmann::json describe_source(const SourceInfo& info, const std::string& kind) {
@@ -105,8 +240,17 @@ nlohmann::json describe_source(const SourceInfo& info, const std::string& kind) 
 
 nlohmann::json Catalog::describe(const std::string& id) {
   auto src = source(id);
-  nlohmann::json j = describe_source(src->info(), procedural_.count(id) ? "procedural" : "store");
+  const SourceInfo& info = src->info();
+  Entry e;
+  {
+    std::lock_guard lk(mu_);
+    if (entries_.count(id)) e = entries_[id];
+  }
+  std::string kind = e.kind == "procedural" ? "procedural" : info.metadata.contains("ome_zarr") ? "ome-zarr" : "store";
+  nlohmann::json j = describe_source(info, kind);
   j["id"] = id;
+  if (!e.title.is_null()) j["title"] = e.title;
+  if (!e.tf_json.is_null()) j["tf"] = e.tf_json;
   return j;
 }
 
@@ -129,7 +273,11 @@ nlohmann::json Catalog::histogram(const std::string& id, int bins) {
   Dims3 dims = info.levels.empty() ? info.dims : info.levels[level].dims;
   size_t n = size_t(dims[0] * dims[1] * dims[2]);
   std::vector<uint8_t> buf(n * dtype_size(info.dtype));
-  src->read_box(level, {0, 0, 0}, dims, buf.data());
+  try {
+    src->read_box(level, {0, 0, 0}, dims, buf.data());
+  } catch (const std::exception& e) {
+    throw Error(public_message(id, e.what()));
+  }
   double lo = info.value_range[0], hi = info.value_range[1];
   std::vector<uint64_t> counts(bins, 0);
   double scale = hi > lo ? bins / (hi - lo) : 0;
@@ -161,6 +309,11 @@ CacheStats Catalog::cache_totals() {
     t.bytes += c.bytes;
     t.capacity += c.capacity;
     t.entries += c.entries;
+    t.fetch_requests += c.fetch_requests;
+    t.fetch_bytes += c.fetch_bytes;
+    t.fetch_retries += c.fetch_retries;
+    t.fetch_ms += c.fetch_ms;
+
   }
   return t;
 }

@@ -8,6 +8,7 @@
 
 #include "core/error.h"
 #include "net/shared_state.h"
+#include "store/chunk_cache.h"
 
 namespace gridleap::net {
 
@@ -93,6 +94,16 @@ Response metrics(SharedState& sh, const Request& req) {
   sh.metrics.cache_hits = c.hits;
   sh.metrics.cache_misses = c.misses;
   sh.metrics.cache_bytes = c.bytes;
+  sh.metrics.fetch_requests = c.fetch_requests;
+  sh.metrics.fetch_bytes = c.fetch_bytes;
+  sh.metrics.fetch_retries = c.fetch_retries;
+  sh.metrics.fetch_seconds = c.fetch_ms / 1000.0;
+  if (auto d = DiskChunkCache::from_env()) {
+    auto ds = d->stats();
+    sh.metrics.disk_cache_hits = ds.hits;
+    sh.metrics.disk_cache_misses = ds.misses;
+    sh.metrics.disk_cache_bytes = ds.bytes;
+  }
   return make_response(req, http::status::ok, sh.metrics.prometheus(), "text/plain; version=0.0.4");
 }
 
@@ -194,6 +205,8 @@ void render(const Shared& sh, const Request& req, const Send& send) {
       return send(error_response(req, http::status::not_found, "unknown_dataset",
                                  "dataset '" + id + "' is not in the catalog"));
     rr = parse_render_request(body);
+    if (!body.contains("tf"))
+      if (auto tf = sh->catalog.default_tf(id)) rr.tf = *tf;
   } catch (const UsageError& e) {
     return send(error_response(req, http::status::bad_request, "bad_request", e.what()));
   }

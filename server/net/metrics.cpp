@@ -124,6 +124,17 @@ std::string Metrics::prometheus() const {
   counter("gridleap_cache_hits_total", "host brick cache hits", h);
   counter("gridleap_cache_misses_total", "host brick cache misses", m);
   gauge("gridleap_cache_bytes", "host brick cache bytes held, all datasets", double(cache_bytes.load()));
+  counter("gridleap_fetch_requests_total", "HTTP and S3 requests of remote sources (retries included)",
+          double(fetch_requests.load()));
+  counter("gridleap_fetch_bytes_total", "body bytes fetched from remote sources", double(fetch_bytes.load()));
+  counter("gridleap_fetch_retries_total", "remote requests retried", double(fetch_retries.load()));
+  counter("gridleap_fetch_seconds_total", "remote request latency, summed over requests (mean: over requests)",
+          fetch_seconds.load());
+  counter("gridleap_disk_cache_hits_total", "remote reads served by the local chunk cache instead",
+          double(disk_cache_hits.load()));
+  counter("gridleap_disk_cache_misses_total", "remote reads the local chunk cache did not hold",
+          double(disk_cache_misses.load()));
+  gauge("gridleap_disk_cache_bytes", "bytes in the local chunk cache folder", double(disk_cache_bytes.load()));
   head(o, "gridleap_frame_latency_seconds", "histogram",
        "from a client update to its first frame (kind=first) and to its converged still (kind=converged)");
   first_frame_seconds.render(o, "gridleap_frame_latency_seconds", "kind=\"first\"");

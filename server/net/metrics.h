@@ -39,6 +39,11 @@ struct Metrics {
   std::atomic<int64_t> send_queue_bytes{0};  // bytes waiting in stream send queues
   std::atomic<uint64_t> working_set_bytes{0}, pool_bytes{0}, renderers{0};  // set by render thread
   std::atomic<uint64_t> cache_hits{0}, cache_misses{0}, cache_bytes{0};     // set on scrape
+  // Remote sources' transport, summed over the open datasets (set on scrape).
+  std::atomic<uint64_t> fetch_requests{0}, fetch_bytes{0}, fetch_retries{0};
+  // The local chunk cache (GRIDLEAP_CHUNK_CACHE), the process's (set on scrape).
+  std::atomic<uint64_t> disk_cache_hits{0}, disk_cache_misses{0}, disk_cache_bytes{0};
+  std::atomic<double> fetch_seconds{0};
   Histogram first_frame_seconds, converged_seconds, pass_seconds, http_render_seconds;
 
   void count_http(int status);

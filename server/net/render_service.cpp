@@ -5,6 +5,7 @@
 
 #include "core/error.h"
 #include "net/protocol.h"
+#include "store/transport_figures.h"
 
 namespace gridleap::net {
 
@@ -173,6 +174,9 @@ void RenderService::send(Stream& j, bool converged, const PassStats& ps, double 
               {"skipped", j.skipped}};
   CacheStats c = j.renderer->source().cache_stats();
   f->stats["cache"] = {{"hits", c.hits}, {"misses", c.misses}, {"bytes", c.bytes}, {"capacity", c.capacity}};
+  // A remote source's transport so far (the dataset's, shared by its sessions): as render --stats.
+  if (c.fetch_requests)
+    f->stats["transport"] = transport_json(c);
   j.skipped = 0;
   sink->deliver_frame(std::move(f));
 }
@@ -222,7 +226,7 @@ void RenderService::step(Stream& j) {
     converged = j.renderer->pass(&ps);
   } catch (const std::exception& e) {
     // A corrupt brick or a device failure fails this frame; the session waits for the next update.
-    fail(j, "render_failed", std::string("frame failed: ") + e.what());
+    fail(j, "render_failed", "frame failed: " + catalog_.public_message(j.cur.dataset, e.what()));
     return;
   }
   double ms = ms_since(t0);
@@ -295,7 +299,7 @@ bool RenderService::step_http(HttpJob& h) {
   } catch (const std::exception& e) {
     res = {};
     res.status = 500;
-    res.error = std::string("render failed: ") + e.what();
+    res.error = "render failed: " + catalog_.public_message(h.req.dataset, e.what());
     metrics_.render_errors++;
     h.renderer.reset();  // its state after a failed pass is not trusted again
   }

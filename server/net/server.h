@@ -11,7 +11,8 @@
 namespace gridleap::net {
 
 struct ServerConfig {
-  std::string data_dir;            // stores *.glstore; may be empty (procedural sources only)
+  std::string data_dir;            // stores and OME-Zarr images; may be empty
+  std::string catalog_file;        // a catalog file (proto/schemas/catalog.schema.json); may be empty
   std::string host = "127.0.0.1";  // a non-loopback address needs a token
   uint16_t port = 8080;            // 0: any free port (tests)
   std::string token;               // empty: none required (loopback only)

@@ -8,7 +8,7 @@ namespace gridleap::net {
 
 SharedState::SharedState(ServerConfig c)
     : cfg(std::move(c)),
-      catalog(cfg.data_dir, cfg.procedural, cfg.cache_mb << 20),
+      catalog(cfg.data_dir, cfg.procedural, cfg.cache_mb << 20, cfg.catalog_file),
       render(catalog, metrics, cfg.renderer, cfg.max_http_renders) {}
 
 bool SharedState::bearer_ok(const Request& req) const {

@@ -195,6 +195,7 @@ void WebsocketSession::on_open(const nlohmann::json& j, uint32_t input) {
     return send_error("unknown_dataset", "open: dataset '" + id + "' cannot be opened: " + e.what(), false);
   }
   slot_->set_dataset(id, input);
+  if (auto tf = sh_->catalog.default_tf(id)) slot_->set_tf(*tf, input, false);  // the catalog's default
   send_text({{"type", "opened"}, {"dataset", info}}, false);
 }
 

@@ -11,6 +11,7 @@
 #include <filesystem>
 
 #include "core/error.h"
+#include "store/chunk_cache.h"
 #include "store/object_store.h"
 
 namespace gridleap {
@@ -96,6 +97,11 @@ Store::Store(const std::string& path) : path_(path) {
   for (size_t i = 0; i < by_offset_.size(); ++i) by_offset_[i] = i;
   std::sort(by_offset_.begin(), by_offset_.end(),
             [&](size_t a, size_t b) { return entries_[a].offset < entries_[b].offset; });
+  // Bricks fetched from afar may be kept on local disk, keyed by what tells this file's
+  // version: its size and the checksums of its header and index.
+  std::string fingerprint = obj_->url("") + "|" + std::to_string(file_bytes_) + "|" + std::to_string(f.header_crc) +
+                            "|" + std::to_string(f.index_crc);
+  obj_ = with_chunk_cache(std::move(obj_), DiskChunkCache::from_env(), fingerprint);
 }
 
 std::vector<size_t> Store::fill_gaps(std::vector<size_t> idx, uint64_t gap) const {
@@ -219,6 +225,7 @@ CacheStats StoreSource::cache_stats() const {
   s.fetch_bytes = t.bytes;
   s.fetch_retries = t.retries;
   s.fetch_ms = t.latency_ms;
+
   return s;
 }
 

@@ -259,12 +259,8 @@ Array read_array(ObjectStore& store, const std::string& path) {
 }
 
 bool looks_like_ome_zarr(ObjectStore& store) {
-  try {
-    // Any Zarr group is taken for one, so that read_multiscale names what is missing.
-    return store.get("zarr.json") || store.get(".zattrs") || store.get(".zgroup");
-  } catch (const Error&) {
-    return false;
-  }
+  // Any Zarr group is taken for one, so that read_multiscale names what is missing.
+  return store.get("zarr.json") || store.get(".zattrs") || store.get(".zgroup");
 }
 
 Multiscale read_multiscale(ObjectStore& store) {

@@ -72,7 +72,8 @@ struct Multiscale {
   int axis(char name) const;
 };
 
-// True when the store's root is a Zarr group (zarr.json, .zattrs or .zgroup).
+// True when the store's root is a Zarr group (zarr.json, .zattrs or .zgroup). Throws Error when
+// the store cannot tell (403, a server down after retries): that, not "no image", is the problem.
 bool looks_like_ome_zarr(ObjectStore& store);
 
 // Reads the group metadata and every level's array metadata. `where` names the source.

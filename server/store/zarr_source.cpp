@@ -13,6 +13,7 @@
 #include <limits>
 
 #include "core/error.h"
+#include "store/chunk_cache.h"
 #include "store/downsample.h"
 #include "store/zarr_codecs.h"
 
@@ -107,12 +108,16 @@ AxisMap map_axis(int64_t lo, int64_t len, int64_t n, int64_t C) {
 }  // namespace
 
 bool is_ome_zarr(const std::string& spec) {
+  // A store's URL may carry a query of its own (a presigned URL), not a selection.
+  const std::string path = spec.substr(0, spec.find('?'));
+  if (path.size() > 8 && path.compare(path.size() - 8, 8, ".glstore") == 0) return false;
   std::string loc = parse_spec(spec).location;
   if (!is_remote_url(loc) && !std::filesystem::is_directory(loc)) return false;
-  if (loc.size() > 8 && loc.compare(loc.size() - 8, 8, ".glstore") == 0) return false;
+  // A remote location that fails to answer (403, down) fails here with its reason; a local
+  // folder that cannot be read is no image (its reader then names the problem).
+  if (is_remote_url(loc)) return zarr::looks_like_ome_zarr(*open_object_store(loc));
   try {
-    auto st = open_object_store(loc);
-    return zarr::looks_like_ome_zarr(*st);
+    return zarr::looks_like_ome_zarr(*open_object_store(loc));
   } catch (const Error&) {
     return false;
   }
@@ -124,6 +129,10 @@ ZarrSource::ZarrSource(const std::string& spec, uint64_t cache_bytes) : spec_(sp
   t_ = s.t;
   store_ = open_object_store(s.location);
   ms_ = zarr::read_multiscale(*store_);
+  // Chunks fetched from afar may be kept on local disk, keyed by the image's metadata; the
+  // metadata itself was read fresh above.
+  const std::string fingerprint = metadata_id();
+  store_ = with_chunk_cache(std::move(store_), DiskChunkCache::from_env(), fingerprint);
   const int ax = ms_.axis('x'), ay = ms_.axis('y'), az = ms_.axis('z'), ac = ms_.axis('c'), at = ms_.axis('t');
   const auto& l0 = ms_.levels[0];
   int64_t nc = ac >= 0 ? l0.shape[ac] : 1, nt = at >= 0 ? l0.shape[at] : 1;
@@ -232,9 +241,7 @@ ZarrSource::~ZarrSource() {
 
 // The file is named by a hash of the image's URL and its levels' metadata, so another image, or
 // this one rewritten with other shapes or codecs, does not read stale ranges.
-void ZarrSource::load_ranges() {
-  const char* dir = std::getenv("GRIDLEAP_RANGE_CACHE");
-  if (!dir || !*dir) return;
+std::string ZarrSource::metadata_id() const {
   std::string id = store_->url("");
   for (auto& a : ms_.levels) {
     id += "|" + a.path + ":" + std::to_string(a.zarr_format) + ":" + dtype_name(a.dtype);
@@ -242,6 +249,13 @@ void ZarrSource::load_ranges() {
     for (auto v : a.read_chunk_shape()) id += "," + std::to_string(v);
     for (auto& c : a.codecs.bytes_bytes) id += "," + c.name;
   }
+  return id;
+}
+
+void ZarrSource::load_ranges() {
+  const char* dir = std::getenv("GRIDLEAP_RANGE_CACHE");
+  if (!dir || !*dir) return;
+  std::string id = metadata_id();
   uint64_t h = 1469598103934665603ull;  // FNV-1a
   for (unsigned char ch : id) h = (h ^ ch) * 1099511628211ull;
   char name[32];
@@ -569,6 +583,12 @@ CacheStats ZarrSource::cache_stats() const {
   CacheStats s = cache_.stats();
   s.io_ms = double(io_ns_.load()) / 1e6;
   s.decompress_ms = double(dec_ns_.load()) / 1e6;
+  TransportStats t = store_->stats();
+  s.fetch_requests = t.requests;
+  s.fetch_bytes = t.bytes;
+  s.fetch_retries = t.retries;
+  s.fetch_ms = t.latency_ms;
+
   return s;
 }
 

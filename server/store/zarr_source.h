@@ -60,6 +60,8 @@ class ZarrSource : public BrickSource {
   // Voxels lo + [0, len) of a level, each coordinate clamped to the level.
   void gather(int level, const Dims3& lo, const Dims3& len, void* out);
   void build_levels();
+  // The image's URL and its levels' metadata: what keys learnt ranges and cached chunks.
+  std::string metadata_id() const;
   void load_ranges();
   void save_ranges();
 
@@ -78,7 +80,8 @@ class ZarrSource : public BrickSource {
   std::atomic<uint64_t> io_ns_{0}, dec_ns_{0};
 };
 
-// True when spec (without its "?c=&t=" selection) names an OME-Zarr image.
+// True when spec (without its "?c=&t=" selection) names an OME-Zarr image. For a URL, Error when
+// the server cannot tell (403, wrong credentials, down after retries), naming the URL.
 bool is_ome_zarr(const std::string& spec);
 
 }  // namespace gridleap

@@ -159,11 +159,15 @@ TEST(BatchJob, TfKeyframesBlendLinearly) {
   EXPECT_EQ(tf_digest(job.tf_at(4, {0, 1})), tf_digest(job.tf_at(9, {0, 1})));
 }
 
-TEST(BatchJob, RelativeStorePathsFollowTheJobFile) {
+TEST(BatchJob, RelativeStorePathsFollowTheJobFileUrlsDoNot) {
   json j = base_job();
   j["dataset"] = "stores/head.glstore";
   EXPECT_EQ(parse_job(j, "job.json", "/data/jobs").dataset, "/data/jobs/stores/head.glstore");
   EXPECT_EQ(parse_job(base_job(), "job.json", "/data/jobs").dataset, "procedural:marschner-lobb?size=64");
+  for (const char* url : {"http://h:8080/a/head.glstore", "s3://lab/head.ome.zarr?c=1", "file:///d/head.glstore"}) {
+    j["dataset"] = url;
+    EXPECT_EQ(parse_job(j, "job.json", "/data/jobs").dataset, url);
+  }
 }
 
 TEST(BatchJob, NumbersBeyondDoubleAreAUsageErrorNamingTheFile) {
