@@ -6,6 +6,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 
 #include "core/error.h"
 #include "net/protocol.h"
@@ -217,7 +218,10 @@ std::string Catalog::public_message(const std::string& id, const std::string& ms
     replace_all(out, f + "/", named + ", object ");
     replace_all(out, f, named);
   }
-  return out;
+  // The transport's details name hosts and ports ("(Failed to connect to HOST port 443 ...)",
+  // "(Could not resolve host: BUCKET.s3...)"): the log has them, clients do not.
+  static const std::regex detail(R"( \([^()]*(port |host|://|[0-9]+\.[0-9]+\.[0-9]+\.[0-9]+)[^()]*\))");
+  return std::regex_replace(out, detail, "");
 }
 
 nlohmann::json describe_source(const SourceInfo& info, const std::string& kind) {

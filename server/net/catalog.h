@@ -47,7 +47,8 @@ class Catalog {
   CacheStats cache_totals();
   // msg (an error about dataset id) with every mention of where the dataset lies replaced by
   // the id: "s3://lab/brain.ome.zarr/0/c/1/2/3: truncated" -> "dataset 'brain', object
-  // 0/c/1/2/3: truncated". The full message goes to the server's log.
+  // 0/c/1/2/3: truncated"; the transport's details that name hosts are dropped. The full
+  // message goes to the server's log.
   std::string public_message(const std::string& id, const std::string& msg);
 
   static bool valid_id(const std::string& id);

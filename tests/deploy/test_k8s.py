@@ -77,11 +77,13 @@ def test_the_catalog_configmap_starts_gridleap_serve_and_the_probes_answer(tmp_p
     assert args[args.index("--catalog") + 1] == "/etc/gridleap/catalog.json"
     args[args.index("--catalog") + 1] = str(path)
     args[args.index("--listen") + 1] = "127.0.0.1:0"  # the pod's 0.0.0.0 needs the Secret's token
+    for flag, small in (("--pool-mb", "64"), ("--cache-mb", "64")):  # a test machine's sizes
+        args[args.index(flag) + 1] = small
     binary = os.environ.get("GRIDLEAP_BIN") or str(ROOT / "build" / "release" / "server" / "cli" / "gridleap")
     # No S3 here: the sources fail fast (a closed port, one attempt) and are listed with errors.
     env = dict(os.environ, ASAN_OPTIONS=os.environ.get("ASAN_OPTIONS", "detect_leaks=0"),
                AWS_ENDPOINT_URL="http://127.0.0.1:9", GRIDLEAP_HTTP_ATTEMPTS="1")
-    proc = subprocess.Popen([binary, *args, "--engine", "reference", "--pool-mb", "64", "--cache-mb", "64"],
+    proc = subprocess.Popen([binary, *args, "--engine", "reference"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         line = proc.stdout.readline()

@@ -161,15 +161,17 @@ TEST(Catalog, BadCatalogFilesAreUsageErrorsNamingTheField) {
   e = err(R"({"datasets": {"../etc": {"source": "x.glstore"}}})");
   EXPECT_EQ(e.rfind(pre, 0), 0u) << e;
   e = err(R"({"datasets": {"a": {"source": "x.glstore", "secret": "s"}}})");
-  EXPECT_EQ(e.rfind(pre + "datasets.a", 0), 0u) << e;
+  EXPECT_EQ(e.rfind(pre + "[datasets][a]: ", 0), 0u) << e;
+  EXPECT_NE(e.find("'secret'"), std::string::npos) << e;
   e = err(R"({"datasets": {"a": {"source": "x.glstore", "channel": -1}}})");
-  EXPECT_EQ(e.rfind(pre + "datasets.a.channel", 0), 0u) << e;
+  EXPECT_EQ(e.rfind(pre + "[datasets][a][channel]: ", 0), 0u) << e;
   e = err(R"({"datasets": {"a": {"source": "x.glstore", "tf": {"colors": [[0.5,0,0,0],[0.2,1,1,1]], "opacity": [[0,0],[1,1]]}}}})");
   EXPECT_EQ(e.rfind(pre + "datasets.a.tf", 0), 0u) << e;
   e = err(R"({"datasets": {"mandelbulb": {"source": "x.glstore"}}})");
   EXPECT_EQ(e, pre + "datasets.mandelbulb: the id is taken by a --procedural dataset");
   EXPECT_EQ(error_of([&] { net::Catalog cat("", {}, 1, f / "missing.json"); }),
             "--catalog: cannot read '" + (f / "missing.json") + "'");
+  write(file, "[]");
   EXPECT_THROW(net::Catalog("", {}, 1, file), UsageError);
 }
 
@@ -189,6 +191,9 @@ TEST(Catalog, ErrorsNameTheIdNeverWhereTheDataLie) {
   ::unsetenv("GRIDLEAP_HTTP_ATTEMPTS");
   EXPECT_EQ(e.rfind("dataset 'gone': ", 0), 0u) << e;
   for (const char* leak : {"127.0.0.1", "pw123", "reader", "lab/x"}) EXPECT_EQ(e.find(leak), std::string::npos) << e;
+  EXPECT_EQ(cat.public_message("gone", "http://127.0.0.1:9/lab/x.glstore: Couldn't resolve host name (Could not resolve "
+                                       "host: lab.s3.example.org) after 4 attempts (HTTP 503 Slow Down)"),
+            "dataset 'gone': Couldn't resolve host name after 4 attempts (HTTP 503 Slow Down)");
   e = error_of([&] { cat.source("broken"); });
   EXPECT_EQ(e.rfind("dataset 'broken', object zarr.json: ", 0), 0u) << e;
   EXPECT_EQ(e.find(f.path.string()), std::string::npos) << e;
