@@ -253,7 +253,9 @@ TEST_F(RemoteBadInput, TruncatedChunkFailsTheFrameNamingTheChunk) {
     for (const char* level : {"/0/", "/1/", "/2/"})
       if (r.err.find(url + level) != std::string::npos) named = url + level;
     EXPECT_FALSE(named.empty()) << r.err;
-    expect_refused(url, named.empty() ? url + "/" : named, env);
+    // An adaptive render and an import meet different levels' chunks first: both name one.
+    expect_refused(url, url + "/", env);
+    expect_refused(url, "corrupt or truncated", env);
   }
 }
 
