@@ -23,8 +23,9 @@ endforeach()
 target_include_directories(test_render PRIVATE ${GRIDLEAP_ROOT}/shaders)
 gtest_discover_tests(test_render DISCOVERY_TIMEOUT 60 TEST_SUFFIX .atlas TEST_FILTER "Vulkan*"
   PROPERTIES TIMEOUT 600 ENVIRONMENT "GRIDLEAP_TEST_POOL_LAYOUT=atlas")
-# The CLI tests write their bad inputs with the store's format libraries (libtiff, zlib).
-gridleap_test_dir(cli gridleap_core gridleap_store)
+# The CLI tests write their bad inputs with the store's format libraries (libtiff, zlib) and
+# read the images the commands wrote with the image library.
+gridleap_test_dir(cli gridleap_core gridleap_store gridleap_image)
 
 # The clients' suites run against the built binary: node's test runner (frame vectors and the
 # headless Chromium test) and pytest (Python client against a live server). deploy/test.sh

@@ -1,6 +1,7 @@
 #include "store/importer.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -10,6 +11,7 @@
 #include <cmath>
 #include <cstring>
 #include <deque>
+#include <filesystem>
 #include <limits>
 #include <memory>
 
@@ -90,6 +92,13 @@ class OutFile {
     if (::rename(tmp_.c_str(), final_.c_str()) != 0)
       throw Error(final_ + ": cannot rename " + tmp_ + ": " + std::strerror(errno));
     committed_ = true;
+    // The rename itself survives a crash only once its directory is on disk.
+    std::string dir = std::filesystem::path(final_).parent_path().string();
+    int dfd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (dfd >= 0) {
+      ::fsync(dfd);
+      ::close(dfd);
+    }
   }
 
  private:
@@ -274,6 +283,27 @@ class LevelStream {
 
 }  // namespace
 
+int remove_stale_import_temps(const std::string& out_path) {
+  namespace fs = std::filesystem;
+  fs::path out(out_path);
+  fs::path dir = out.parent_path().empty() ? fs::path(".") : out.parent_path();
+  const std::string prefix = out.filename().string() + ".", suffix = ".partial";
+  std::error_code ec;
+  int removed = 0;
+  for (auto it = fs::directory_iterator(dir, ec); !ec && it != fs::directory_iterator(); it.increment(ec)) {
+    std::string n = it->path().filename().string();
+    if (n.size() <= prefix.size() + suffix.size() || n.compare(0, prefix.size(), prefix) != 0 ||
+        n.compare(n.size() - suffix.size(), suffix.size(), suffix) != 0)
+      continue;
+    std::string digits = n.substr(prefix.size(), n.size() - prefix.size() - suffix.size());
+    if (digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    pid_t pid = pid_t(std::stol(digits));
+    bool alive = pid != ::getpid() && (::kill(pid, 0) == 0 || errno == EPERM);
+    if (!alive && ::unlink(it->path().c_str()) == 0) ++removed;
+  }
+  return removed;
+}
+
 ImportResult import_volume(VolumeReader& reader, const ImportOptions& opts, const std::string& out_path) {
   auto t0 = std::chrono::steady_clock::now();
   const VolumeInfo& vi = reader.info();
@@ -308,6 +338,7 @@ ImportResult import_volume(VolumeReader& reader, const ImportOptions& opts, cons
   ctx.raw.resize(size_t(threads));
   ctx.packed.resize(size_t(threads));
 
+  remove_stale_import_temps(out_path);
   OutFile out(out_path);
   ctx.out = &out;
   // The header is written last (the value range is known only then) into space reserved here;

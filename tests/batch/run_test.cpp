@@ -23,6 +23,8 @@
 #include "batch/runner.h"
 #include "core/error.h"
 #include "core/levels.h"
+#include "image/encode.h"
+#include "image_compare.h"
 #include "test_paths.h"
 
 namespace fs = std::filesystem;
@@ -172,6 +174,35 @@ TEST(BatchRun, VulkanShardsEqualOneRun) {
   ASSERT_EQ(run_batch_bin(job, dir / "sharded", {"--shard", "1/2"}), 0);
   ASSERT_EQ(run_batch_bin(job, dir / "sharded", {"--shard", "0/2"}), 0);
   expect_same_frames(dir / "whole", dir / "sharded", 4);
+  fs::remove_all(dir);
+}
+
+// A job that names no engine renders on the default path (the Vulkan engine, a cold frame's
+// preview): each frame as the reference engine shows it.
+TEST(BatchRun, DefaultEngineMatchesTheReference) {
+  fs::path dir = scratch("default_engine");
+  json j = json::parse(R"({"dataset": "procedural:mandelbulb?size=64", "width": 80, "height": 60,
+      "format": "png", "camera_path": {"orbit": {"frames": 3, "axis": [0, 1, 0], "elevation": 15, "distance": 2.4}}})");
+  std::ofstream(dir / "vulkan.json") << j.dump(1);
+  j["options"] = {{"engine", "reference"}, {"threads", 2}};
+  std::ofstream(dir / "reference.json") << j.dump(1);
+  if (run_batch_bin(dir / "vulkan.json", dir / "vulkan") != 0) GTEST_SKIP() << "the Vulkan engine cannot run here";
+  ASSERT_EQ(run_batch_bin(dir / "reference.json", dir / "reference"), 0);
+  for (int i = 0; i < 3; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%05d.png", i);
+    int w1 = 0, h1 = 0, w2 = 0, h2 = 0;
+    auto a = decode_png_rgb8(slurp(dir / "vulkan" / name), &w1, &h1);
+    auto b = decode_png_rgb8(slurp(dir / "reference" / name), &w2, &h2);
+    ASSERT_EQ(w1, 80);
+    ASSERT_EQ(h1, 60);
+    auto p = gridleap::test::covered_psnr(a, b);
+    std::printf("%s: %s\n", name, gridleap::test::describe(p).c_str());
+    EXPECT_GT(p.covered, 0.05) << name;
+    EXPECT_GE(p.db, 40.0) << name << ": " << gridleap::test::describe(p);
+  }
+  json m = json::parse(std::ifstream(dir / "vulkan" / "manifest.json"));
+  EXPECT_EQ(m["frames"].size(), 3u);
   fs::remove_all(dir);
 }
 

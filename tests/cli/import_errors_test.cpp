@@ -1,10 +1,5 @@
 // `gridleap import` on bad inputs: exit status 1 (2 for usage errors), one stderr line naming
 // the file, and no store (nor any temporary of it) left behind.
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -12,50 +7,16 @@
 #include <sstream>
 
 #include "../store/test_formats.h"
-#include "test_paths.h"
-
-extern char** environ;
+#include "cli_test_util.h"
 
 using namespace testfmt;
 using gridleap::DType;
 
 namespace {
 
-struct Run {
-  int status = -1;
-  std::string err;
-};
+using gltest::Run;
 
-// Runs the built binary with `args`, stdout and stderr to files; no shell in between.
-Run run_gridleap(const TempDir& dir, std::vector<std::string> args) {
-  args.insert(args.begin(), gridleap::test::gridleap_bin());
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  std::string out = dir / "stdout.txt", err = dir / "stderr.txt";
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  pid_t pid;
-  Run r;
-  int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  if (rc != 0) {
-    ADD_FAILURE() << "cannot start " << argv[0];
-    return r;
-  }
-  int st = 0;
-  waitpid(pid, &st, 0);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-  std::ifstream f(err);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  r.err = ss.str();
-  std::filesystem::remove(out);
-  std::filesystem::remove(err);
-  return r;
-}
+Run run_gridleap(const TempDir& dir, std::vector<std::string> args) { return gltest::run_gridleap(dir.path(), args); }
 
 // Runs `gridleap import INPUT -o OUT/store ARGS...` and checks status, message and leftovers.
 void expect_import_fails(const std::string& input, std::vector<std::string> extra, int status,

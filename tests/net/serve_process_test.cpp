@@ -5,7 +5,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
+#include <map>
 #include <thread>
 
 #include "client.h"
@@ -168,13 +170,13 @@ TEST(ServeProcess, RefusesAMissingDataFolder) {
   EXPECT_NE(read_all(c.err).find("--data"), std::string::npos);
 }
 
-TEST(CorruptStore, FrameFailsServerGoesOn) {
-  auto dir = temp_dir("corrupt");
-  // A 40^3 ramp, imported with 32^3 disk bricks.
-  const int n = 40;
+namespace {
+
+// A ramp of n^3 voxels imported into DIR/NAME.glstore with `brick`^3 disk bricks.
+std::string import_ramp(const std::filesystem::path& dir, const std::string& name, int n, int64_t brick) {
   std::vector<uint8_t> vox(size_t(n) * n * n);
   for (size_t i = 0; i < vox.size(); ++i) vox[i] = uint8_t((i * 7) % 251);
-  std::string raw = (dir / "ramp.raw").string();
+  std::string raw = (dir / (name + ".raw")).string();
   {
     std::ofstream f(raw, std::ios::binary);
     f.write(reinterpret_cast<const char*>(vox.data()), std::streamsize(vox.size()));
@@ -183,32 +185,61 @@ TEST(CorruptStore, FrameFailsServerGoesOn) {
   ro.dims = Dims3{n, n, n};
   ro.dtype = DType::U8;
   ImportOptions io;
-  io.brick = 32;
+  io.brick = brick;
   io.progress = false;
-  std::string good = (dir / "good.glstore").string(), bad = (dir / "bad.glstore").string();
-  import_volume(raw, ro, io, good);
-  std::filesystem::copy_file(good, bad);
+  std::string store = (dir / (name + ".glstore")).string();
+  import_volume(raw, ro, io, store);
   std::filesystem::remove(raw);
-  {
-    // Overwrite the compressed bytes of every brick (the index and its CRC stay intact).
-    std::fstream f(bad, std::ios::in | std::ios::out | std::ios::binary);
-    f.seekg(0, std::ios::end);
-    auto size = uint64_t(f.tellg());
-    uint8_t foot[store::kFooterBytes];
-    f.seekg(std::streamoff(size - store::kFooterBytes));
-    f.read(reinterpret_cast<char*>(foot), sizeof foot);
-    store::Footer ft;
-    ASSERT_TRUE(store::decode_footer(foot, ft));
-    for (uint64_t i = 0; i < ft.entries; ++i) {
-      uint8_t e[store::kEntryBytes];
-      f.seekg(std::streamoff(ft.index_offset + i * store::kEntryBytes));
-      f.read(reinterpret_cast<char*>(e), sizeof e);
-      store::IndexEntry ent = store::decode_entry(e);
-      std::vector<char> junk(ent.csize, char(0x5A));
-      f.seekp(std::streamoff(ent.offset));
-      f.write(junk.data(), std::streamsize(junk.size()));
-    }
+  return store;
+}
+
+// Overwrites the compressed bytes of every brick of a store in place (the index and its CRC stay
+// intact), as a failing disk or a careless copy would.
+void corrupt_bricks(const std::string& path) {
+  std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+  f.seekg(0, std::ios::end);
+  auto size = uint64_t(f.tellg());
+  uint8_t foot[store::kFooterBytes];
+  f.seekg(std::streamoff(size - store::kFooterBytes));
+  f.read(reinterpret_cast<char*>(foot), sizeof foot);
+  store::Footer ft;
+  ASSERT_TRUE(store::decode_footer(foot, ft));
+  for (uint64_t i = 0; i < ft.entries; ++i) {
+    uint8_t e[store::kEntryBytes];
+    f.seekg(std::streamoff(ft.index_offset + i * store::kEntryBytes));
+    f.read(reinterpret_cast<char*>(e), sizeof e);
+    store::IndexEntry ent = store::decode_entry(e);
+    std::vector<char> junk(ent.csize, char(0x5A));
+    f.seekp(std::streamoff(ent.offset));
+    f.write(junk.data(), std::streamsize(junk.size()));
   }
+}
+
+// Every file of a folder with its bytes: what a crash must not change.
+std::map<std::string, std::vector<uint8_t>> folder_bytes(const std::filesystem::path& dir) {
+  std::map<std::string, std::vector<uint8_t>> m;
+  for (auto& e : std::filesystem::directory_iterator(dir)) {
+    std::ifstream f(e.path(), std::ios::binary);
+    m[e.path().filename().string()] = std::vector<uint8_t>(std::istreambuf_iterator<char>(f), {});
+  }
+  return m;
+}
+
+uint16_t listening_port(Child& c) {
+  std::string line = read_line(c.out, 60s);
+  EXPECT_NE(line.find("listening on http://127.0.0.1:"), std::string::npos) << line;
+  if (line.find("listening on") == std::string::npos) return 0;
+  return uint16_t(std::stoi(line.substr(line.rfind(':') + 1)));
+}
+
+}  // namespace
+
+TEST(CorruptStore, FrameFailsServerGoesOn) {
+  auto dir = temp_dir("corrupt");
+  // A 40^3 ramp, imported with 32^3 disk bricks.
+  std::string good = import_ramp(dir, "good", 40, 32), bad = (dir / "bad.glstore").string();
+  std::filesystem::copy_file(good, bad);
+  corrupt_bricks(bad);
   auto cfg = test_config();
   cfg.data_dir = dir.string();
   net::Server server(cfg);
@@ -233,6 +264,108 @@ TEST(CorruptStore, FrameFailsServerGoesOn) {
   s.converged_frame(9);
   EXPECT_EQ(http_get(port, "/livez").status, 200);
   server.stop();
+  std::filesystem::remove_all(dir);
+}
+
+// Bricks overwritten on disk while sessions stream the store: the frames that need them fail
+// with an error naming the store, the sessions and the server go on (other datasets render),
+// and nothing is rendered from the corrupt bytes. A small host cache makes later frames read
+// the disk again rather than what the first frames decoded.
+TEST(CorruptStore, BricksCorruptedWhileSessionsRunFailThoseFrames) {
+  auto dir = temp_dir("corrupt_live");
+  std::string store = import_ramp(dir, "ramp", 128, 16);
+  auto cfg = test_config();
+  cfg.data_dir = dir.string();
+  cfg.cache_mb = 1;
+  net::Server server(cfg);
+  server.start();
+  uint16_t port = server.port();
+  StreamClient a(port), b(port);
+  a.start("ramp", 32, 32);
+  b.start("ramp", 40, 24);
+  a.converged_frame(0);
+  b.converged_frame(0);
+  corrupt_bricks(store);
+  int failed = 0;
+  for (int i = 1; i <= 3; ++i) {
+    for (StreamClient* c : {&a, &b}) {
+      json cam = {{"eye", {2.2 * std::sin(0.7 * i), 0.5, 2.2 * std::cos(0.7 * i)}}};
+      c->send({{"type", "camera"}, {"camera", cam}, {"id", i}, {"moving", false}});
+      auto m = c->read_until([&](const Message& m) {
+        return m.type() == "error" || (m.binary && m.h.input == uint32_t(i) && (m.h.flags & net::kFlagConverged));
+      });
+      if (m.binary) continue;
+      EXPECT_EQ(m.j["code"], "render_failed") << m.j.dump();
+      EXPECT_NE(m.j["message"].get<std::string>().find("ramp"), std::string::npos) << m.j.dump();
+      EXPECT_FALSE(m.j.value("fatal", false)) << m.j.dump();
+      ++failed;
+    }
+  }
+  EXPECT_EQ(failed, 6) << "frames rendered from corrupt bricks";
+  // The sessions live on: each opens another dataset and streams it.
+  for (StreamClient* c : {&a, &b}) {
+    c->send({{"type", "open"}, {"dataset", "marschner-lobb"}, {"id", 9}});
+    c->converged_frame(9);
+  }
+  EXPECT_EQ(http_get(port, "/livez").status, 200);
+  EXPECT_EQ(http_get(port, "/readyz").status, 200);
+  auto r = http_request(port, http::verb::post, "/api/v1/render", R"({"dataset":"ramp","width":24,"height":24})");
+  EXPECT_EQ(r.status, 500) << r.body;
+  server.stop();
+  std::filesystem::remove_all(dir);
+}
+
+// `gridleap serve` killed (SIGKILL) while it streams a store and renders over HTTP: started
+// again on the same port it answers /readyz and lists the store within 2 s, streams it, and the
+// data folder is byte for byte what it was (a server never writes there).
+TEST(ServeProcess, KilledMidStreamRestartsWithinTwoSecondsStoresUntouched) {
+  auto dir = temp_dir("killed");
+  import_ramp(dir, "ramp", 96, 16);
+  auto before = folder_bytes(dir);
+  auto args = serve_args();
+  args.insert(args.end(), {"--data", dir.string()});
+  Child c;
+  spawn(c, args);
+  uint16_t port = listening_port(c);
+  ASSERT_NE(port, 0);
+  {
+    StreamClient s(port), t(port);
+    s.start("ramp", 96, 96);
+    t.start("mandelbulb", 64, 64);
+    s.read_until([](const Message& m) { return m.binary; });
+    std::thread http([port] {
+      try {
+        http_request(port, http::verb::post, "/api/v1/render", R"({"dataset":"ramp","width":128,"height":128})");
+      } catch (const std::exception&) {
+      }
+    });
+    std::this_thread::sleep_for(20ms);
+    ASSERT_EQ(kill(c.pid, SIGKILL), 0);
+    waitpid(c.pid, nullptr, 0);
+    c.pid = -1;
+    http.join();
+  }
+  args[2] = "127.0.0.1:" + std::to_string(port);
+  auto t0 = std::chrono::steady_clock::now();
+  Child again;
+  spawn(again, args);
+  ASSERT_EQ(listening_port(again), port);
+  int ready = 0;
+  while (ready != 200 && std::chrono::steady_clock::now() - t0 < 5s) {
+    ready = http_get(port, "/readyz").status;
+    if (ready != 200) std::this_thread::sleep_for(10ms);
+  }
+  auto list = http_get(port, "/api/v1/datasets").parse();
+  double serving_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(ready, 200);
+  EXPECT_NE(list.dump().find("\"ramp\""), std::string::npos) << list.dump();
+  EXPECT_LT(serving_s, 2.0) << "from the restart to a ready server listing the store";
+  StreamClient s(port);
+  s.start("ramp", 48, 48);
+  s.converged_frame(0);
+  double frame_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("restarted: ready and listing after %.3f s, first converged frame after %.3f s\n", serving_s, frame_s);
+  EXPECT_TRUE(folder_bytes(dir) == before) << "the data folder changed";
   std::filesystem::remove_all(dir);
 }
 

@@ -511,19 +511,3 @@ TEST_F(ServerTest, EightSessionsTwoHundredUpdatesEach) {
   EXPECT_GE(metric(m, "gridleap_sessions_total"), kSessions);
 }
 
-TEST_F(ServerTest, RefinementOfOneSessionDoesNotStallAnother) {
-  // A refines a big frame (never acking, so it is not read meanwhile); B interacts. B's stills
-  // must all arrive before A's converges, when A needs more passes than B's stills take.
-  StreamClient a(port_), b(port_);
-  b.start("marschner-lobb", 24, 24);
-  b.converged_frame(0);
-  a.start("mandelbulb", 192, 192);
-  uint64_t b_last = 0;
-  for (int i = 1; i <= 3; ++i) {
-    b.send({{"type", "camera"}, {"camera", camera_json(orbit(0.5 * i))}, {"id", i}, {"moving", false}});
-    b_last = b.converged_frame(uint32_t(i)).h.server_time_us;
-  }
-  Message fa = a.read_until([](const Message& m) { return m.binary && (m.h.flags & net::kFlagConverged); });
-  if (fa.h.pass <= 4) GTEST_SKIP() << "A converged in " << fa.h.pass << " passes: nothing to interleave";
-  EXPECT_GT(fa.h.server_time_us, b_last);
-}

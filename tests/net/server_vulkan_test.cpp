@@ -15,6 +15,7 @@
 #include "core/image.h"
 #include "core/tf.h"
 #include "image/encode.h"
+#include "image_compare.h"
 #include "render/frame_renderer.h"
 #include "store/brick_source.h"
 
@@ -98,6 +99,26 @@ class ServerVulkanTest : public ::testing::Test {
 };
 
 }  // namespace
+
+// POST /api/v1/render on the Vulkan engine: the converged picture, as the reference engine shows
+// the same scene (PSNR over the pixels the volume covers), for a cold and then a warm renderer.
+TEST_F(ServerVulkanTest, RenderEndpointMatchesTheReferenceEngine) {
+  for (const char* id : {"mandelbulb", "marschner-lobb", "mandelbulb"}) {
+    SCOPED_TRACE(id);
+    Camera cam = orbit(0.9);
+    json req = {{"dataset", id}, {"camera", camera_to_json(cam)}, {"width", 96}, {"height", 64}, {"format", "png"}};
+    auto r = http_request(port_, http::verb::post, "/api/v1/render", req.dump());
+    ASSERT_EQ(r.status, 200) << r.body;
+    int w = 0, h = 0;
+    auto got = decode_png_rgb8(std::vector<uint8_t>(r.body.begin(), r.body.end()), &w, &h);
+    ASSERT_EQ(w, 96);
+    ASSERT_EQ(h, 64);
+    auto p = covered_psnr(got, reference_rgb(id == std::string("mandelbulb") ? kBulb : kLobb, cam, 96, 64));
+    std::printf("%s: %s\n", id, describe(p).c_str());
+    EXPECT_GT(p.covered, 0.05);
+    EXPECT_GE(p.db, 40.0) << describe(p);
+  }
+}
 
 TEST_F(ServerVulkanTest, ColdFrameStreamsItsPassesThenConverges) {
   StreamClient c(port_);

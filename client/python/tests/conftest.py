@@ -1,5 +1,5 @@
-"""Starts a real `gridleap serve` on a free loopback port for the tests (reference engine,
-small procedural datasets)."""
+"""Starts real `gridleap serve` processes on free loopback ports for the tests (small procedural
+datasets): one on the reference engine, one on the default engine (Vulkan, with its preview)."""
 import os
 import pathlib
 import subprocess
@@ -23,8 +23,8 @@ def gridleap_bin():
 
 
 class Served:
-    def __init__(self, *extra):
-        cmd = [gridleap_bin(), "serve", "--listen", "127.0.0.1:0", "--engine", "reference",
+    def __init__(self, *extra, engine="reference"):
+        cmd = [gridleap_bin(), "serve", "--listen", "127.0.0.1:0", "--engine", engine,
                "--threads", "2", "--pool-mb", "64", "--cache-mb", "64",
                "--procedural", "procedural:marschner-lobb?size=32",
                "--procedural", "procedural:mandelbulb?size=48", *extra]
@@ -58,3 +58,16 @@ def token_server():
     s = Served("--token", "py-secret")
     yield s
     s.stop()
+
+
+@pytest.fixture(scope="session")
+def vulkan_server():
+    try:
+        s = Served(engine="vulkan")
+    except RuntimeError as e:
+        if "vulkan: no " in str(e):
+            pytest.skip("the Vulkan engine cannot run here: " + str(e))
+        raise
+    yield s
+    s.stop()
+    assert s.proc.returncode == 0, s.proc.stderr.read()

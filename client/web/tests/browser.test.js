@@ -1,6 +1,7 @@
 // The web client end to end in headless Chromium (Debian's chromium, driven by playwright-core)
 // against a real `gridleap serve`: the page loads, the first frame is not blank, a drag changes
-// the picture, a TF edit changes it, two tabs stream at once.
+// the picture, a TF edit changes it, two tabs stream at once; and on the default engine (Vulkan,
+// a cold session's preview first) the page shows the picture the reference engine renders.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { spawn } from "node:child_process";
@@ -22,29 +23,40 @@ function gridleapBin() {
 
 let server, url, browser;
 
-async function startServer(listen) {
-  server = spawn(gridleapBin(), [
-    "serve", "--listen", listen, "--engine", "reference", "--threads", "2", "--pool-mb", "64",
+// A `gridleap serve` process on `engine`; resolves to { proc, url } once it listens.
+function spawnServer(listen, engine) {
+  const proc = spawn(gridleapBin(), [
+    "serve", "--listen", listen, "--engine", engine, "--threads", "2", "--pool-mb", "64",
     "--procedural", "procedural:marschner-lobb?size=32", "--procedural", "procedural:mandelbulb?size=48",
-  ], { stdio: ["ignore", "pipe", "inherit"], env: { ...process.env, ASAN_OPTIONS: process.env.ASAN_OPTIONS || "detect_leaks=0" } });
-  const proc = server;
+  ], { stdio: ["ignore", "pipe", "pipe"], env: { ...process.env, ASAN_OPTIONS: process.env.ASAN_OPTIONS || "detect_leaks=0" } });
   return new Promise((resolve, reject) => {
-    let out = "";
+    let out = "", err = "";
+    proc.stderr.on("data", (d) => { err += d; process.stderr.write(d); });
     proc.stdout.on("data", (d) => {
       out += d;
       const m = out.match(/listening on (\S+)/);
-      if (m) resolve(m[1]);
+      if (m) resolve({ proc, url: m[1] });
     });
-    proc.on("exit", (code) => reject(new Error(`server exited ${code}: ${out}`)));
+    proc.on("exit", (code) => reject(new Error(`server exited ${code}: ${out}${err}`)));
   });
 }
 
-async function stopServer() {
-  if (server && server.exitCode === null) {
-    const exited = new Promise((r) => server.on("exit", r));
-    server.kill("SIGTERM");
+async function startServer(listen) {
+  const s = await spawnServer(listen, "reference");
+  server = s.proc;
+  return s.url;
+}
+
+async function stopProc(proc) {
+  if (proc && proc.exitCode === null) {
+    const exited = new Promise((r) => proc.on("exit", r));
+    proc.kill("SIGTERM");
     await exited;
   }
+}
+
+async function stopServer() {
+  await stopProc(server);
 }
 
 before(async () => {
@@ -164,4 +176,62 @@ test("the page reconnects after the server restarts", async () => {
     framesBefore, { timeout: 120000, polling: 100 });
   assert.ok((await picture(page)).lit > 0.03);
   await page.close();
+});
+
+// The canvas of a page streaming from a Vulkan server against POST /api/v1/render of the
+// reference server for the scene the page sent (camera, TF, shading, size), compared over the
+// pixels the volume covers. The reference PNG is decoded by the page itself (an <img>).
+test("on the default engine the page shows the reference engine's picture", async (t) => {
+  let vk;
+  try {
+    vk = await spawnServer("127.0.0.1:0", "vulkan");
+  } catch (e) {
+    if (/vulkan: no /.test(e.message)) return t.skip(`the Vulkan engine cannot run here: ${e.message}`);
+    throw e;
+  }
+  try {
+    const page = await browser.newPage({ viewport: { width: 400, height: 240 } });
+    const sent = [];
+    page.on("websocket", (ws) => ws.on("framesent", (f) => {
+      if (typeof f.payload === "string") sent.push(JSON.parse(f.payload));
+    }));
+    await page.goto(`${vk.url}/#dataset=mandelbulb`);
+    await converged(page);
+    const state = await page.evaluate(() => {
+      const c = document.getElementById("view");
+      return { camera: window.gridleap.camera.toJSON(), w: c.width, h: c.height, pass: window.gridleap.last.pass };
+    });
+    const last = (type) => sent.filter((m) => m.type === type).pop();
+    const req = { dataset: "mandelbulb", camera: state.camera, width: state.w, height: state.h, format: "png",
+      shading: !!last("options")?.shading };
+    if (last("tf")) req.tf = last("tf").tf;
+    const res = await fetch(`${url}/api/v1/render`, { method: "POST", body: JSON.stringify(req) });
+    assert.equal(res.status, 200, await res.clone().text());
+    const png = Buffer.from(await res.arrayBuffer()).toString("base64");
+    const db = await page.evaluate(async (png) => {
+      const img = new Image();
+      img.src = `data:image/png;base64,${png}`;
+      await img.decode();
+      const c = document.getElementById("view");
+      const o = new OffscreenCanvas(c.width, c.height).getContext("2d");
+      o.drawImage(img, 0, 0);
+      const a = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+      const b = o.getImageData(0, 0, c.width, c.height).data;
+      let se = 0, n = 0;
+      for (let i = 0; i < a.length; i += 4) {
+        if (!(a[i] | a[i + 1] | a[i + 2] | b[i] | b[i + 1] | b[i + 2])) continue;
+        n++;
+        for (let k = 0; k < 3; k++) se += (a[i + k] - b[i + k]) ** 2;
+      }
+      return { psnr: se ? 10 * Math.log10((255 * 255 * 3 * n) / se) : Infinity, covered: n / (a.length / 4) };
+    }, png);
+    console.log(`vulkan page vs reference render: ${db.psnr.toFixed(1)} dB over ${(100 * db.covered).toFixed(1)}% ` +
+      `of ${state.w}x${state.h}, converged after ${state.pass} passes`);
+    assert.ok(db.covered > 0.05, "the volume hardly shows");
+    assert.ok(db.psnr >= 40, `${db.psnr.toFixed(1)} dB`);
+    assert.equal((await page.evaluate(() => window.gridleap.errors)).length, 0);
+    await page.close();
+  } finally {
+    await stopProc(vk.proc);
+  }
 });
