@@ -178,7 +178,8 @@ TEST(BatchRun, VulkanShardsEqualOneRun) {
 }
 
 // A job that names no engine renders on the default path (the Vulkan engine, a cold frame's
-// preview): each frame as the reference engine shows it.
+// preview): each frame as the reference engine shows it. At this size the level rule picks the
+// finest level, so the engines differ in arithmetic only (about 64 dB on lavapipe).
 TEST(BatchRun, DefaultEngineMatchesTheReference) {
   fs::path dir = scratch("default_engine");
   json j = json::parse(R"({"dataset": "procedural:mandelbulb?size=64", "width": 80, "height": 60,
@@ -199,7 +200,7 @@ TEST(BatchRun, DefaultEngineMatchesTheReference) {
     auto p = gridleap::test::covered_psnr(a, b);
     std::printf("%s: %s\n", name, gridleap::test::describe(p).c_str());
     EXPECT_GT(p.covered, 0.05) << name;
-    EXPECT_GE(p.db, 40.0) << name << ": " << gridleap::test::describe(p);
+    EXPECT_GE(p.db, 50.0) << name << ": " << gridleap::test::describe(p);
   }
   json m = json::parse(std::ifstream(dir / "vulkan" / "manifest.json"));
   EXPECT_EQ(m["frames"].size(), 3u);

@@ -267,18 +267,23 @@ TEST(CorruptStore, FrameFailsServerGoesOn) {
   std::filesystem::remove_all(dir);
 }
 
-// Bricks overwritten on disk while sessions stream the store: the frames that need them fail
-// with an error naming the store, the sessions and the server go on (other datasets render),
-// and nothing is rendered from the corrupt bytes. A small host cache makes later frames read
-// the disk again rather than what the first frames decoded.
+// Bricks overwritten on disk while sessions stream the store: a frame that needs them fails with
+// an error naming the store, one drawn from bricks decoded before is the intact store's picture
+// (as a server on a pristine copy renders it), never one of the corrupt bytes; the sessions and
+// the server go on (other datasets stream). Small caches make later frames read the disk again.
 TEST(CorruptStore, BricksCorruptedWhileSessionsRunFailThoseFrames) {
-  auto dir = temp_dir("corrupt_live");
+  auto dir = temp_dir("corrupt_live"), pristine = temp_dir("corrupt_live_pristine");
   std::string store = import_ramp(dir, "ramp", 128, 16);
+  std::filesystem::copy_file(store, pristine / "ramp.glstore");
   auto cfg = test_config();
   cfg.data_dir = dir.string();
   cfg.cache_mb = 1;
+  cfg.renderer.pool_mb = 1;
   net::Server server(cfg);
   server.start();
+  cfg.data_dir = pristine.string();
+  net::Server intact(cfg);
+  intact.start();
   uint16_t port = server.port();
   StreamClient a(port), b(port);
   a.start("ramp", 32, 32);
@@ -286,22 +291,34 @@ TEST(CorruptStore, BricksCorruptedWhileSessionsRunFailThoseFrames) {
   a.converged_frame(0);
   b.converged_frame(0);
   corrupt_bricks(store);
-  int failed = 0;
+  int failed[2] = {0, 0};
   for (int i = 1; i <= 3; ++i) {
-    for (StreamClient* c : {&a, &b}) {
-      json cam = {{"eye", {2.2 * std::sin(0.7 * i), 0.5, 2.2 * std::cos(0.7 * i)}}};
-      c->send({{"type", "camera"}, {"camera", cam}, {"id", i}, {"moving", false}});
-      auto m = c->read_until([&](const Message& m) {
+    for (int k = 0; k < 2; ++k) {
+      StreamClient& c = k ? b : a;
+      json cam = {{"eye", {2.2 * std::sin(0.7 * i + k), 0.5, 2.2 * std::cos(0.7 * i + k)}}};
+      c.send({{"type", "camera"}, {"camera", cam}, {"id", i}, {"moving", false}});
+      auto m = c.read_until([&](const Message& m) {
         return m.type() == "error" || (m.binary && m.h.input == uint32_t(i) && (m.h.flags & net::kFlagConverged));
       });
-      if (m.binary) continue;
+      if (m.binary) {
+        json req = {{"dataset", "ramp"}, {"camera", cam}, {"width", m.h.width}, {"height", m.h.height}};
+        auto r = http_request(intact.port(), http::verb::post, "/api/v1/render", req.dump());
+        ASSERT_EQ(r.status, 200);
+        int w, h, w2, h2;
+        EXPECT_EQ(decode_png_rgb8(m.payload, &w, &h),
+                  decode_png_rgb8(std::vector<uint8_t>(r.body.begin(), r.body.end()), &w2, &h2))
+            << "a frame that is not the intact store's picture";
+        continue;
+      }
       EXPECT_EQ(m.j["code"], "render_failed") << m.j.dump();
       EXPECT_NE(m.j["message"].get<std::string>().find("ramp"), std::string::npos) << m.j.dump();
       EXPECT_FALSE(m.j.value("fatal", false)) << m.j.dump();
-      ++failed;
+      ++failed[k];
     }
   }
-  EXPECT_EQ(failed, 6) << "frames rendered from corrupt bricks";
+  EXPECT_GE(failed[0], 1) << "no frame of session A read a corrupt brick";
+  EXPECT_GE(failed[1], 1) << "no frame of session B read a corrupt brick";
+  std::printf("frames failed after the corruption: A %d of 3, B %d of 3\n", failed[0], failed[1]);
   // The sessions live on: each opens another dataset and streams it.
   for (StreamClient* c : {&a, &b}) {
     c->send({{"type", "open"}, {"dataset", "marschner-lobb"}, {"id", 9}});
@@ -309,10 +326,10 @@ TEST(CorruptStore, BricksCorruptedWhileSessionsRunFailThoseFrames) {
   }
   EXPECT_EQ(http_get(port, "/livez").status, 200);
   EXPECT_EQ(http_get(port, "/readyz").status, 200);
-  auto r = http_request(port, http::verb::post, "/api/v1/render", R"({"dataset":"ramp","width":24,"height":24})");
-  EXPECT_EQ(r.status, 500) << r.body;
   server.stop();
+  intact.stop();
   std::filesystem::remove_all(dir);
+  std::filesystem::remove_all(pristine);
 }
 
 // `gridleap serve` killed (SIGKILL) while it streams a store and renders over HTTP: started

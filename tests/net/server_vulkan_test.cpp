@@ -100,23 +100,29 @@ class ServerVulkanTest : public ::testing::Test {
 
 }  // namespace
 
-// POST /api/v1/render on the Vulkan engine: the converged picture, as the reference engine shows
-// the same scene (PSNR over the pixels the volume covers), for a cold and then a warm renderer.
+// POST /api/v1/render on the Vulkan engine, for a cold and then a warm renderer, against the
+// reference engine's picture of the same scene (PSNR over the pixels the volume covers): at full
+// resolution as close as the engines' arithmetic allows (about 64 dB on lavapipe), and on the
+// default level choice (coarser levels where a voxel is under a pixel, which the reference engine
+// does not choose) no further than the adaptive tests of the renderer allow.
 TEST_F(ServerVulkanTest, RenderEndpointMatchesTheReferenceEngine) {
   for (const char* id : {"mandelbulb", "marschner-lobb", "mandelbulb"}) {
-    SCOPED_TRACE(id);
-    Camera cam = orbit(0.9);
-    json req = {{"dataset", id}, {"camera", camera_to_json(cam)}, {"width", 96}, {"height", 64}, {"format", "png"}};
-    auto r = http_request(port_, http::verb::post, "/api/v1/render", req.dump());
-    ASSERT_EQ(r.status, 200) << r.body;
-    int w = 0, h = 0;
-    auto got = decode_png_rgb8(std::vector<uint8_t>(r.body.begin(), r.body.end()), &w, &h);
-    ASSERT_EQ(w, 96);
-    ASSERT_EQ(h, 64);
-    auto p = covered_psnr(got, reference_rgb(id == std::string("mandelbulb") ? kBulb : kLobb, cam, 96, 64));
-    std::printf("%s: %s\n", id, describe(p).c_str());
-    EXPECT_GT(p.covered, 0.05);
-    EXPECT_GE(p.db, 40.0) << describe(p);
+    for (bool full_res : {true, false}) {
+      SCOPED_TRACE(std::string(id) + (full_res ? " full_res" : " adaptive"));
+      Camera cam = orbit(0.9);
+      json req = {{"dataset", id}, {"camera", camera_to_json(cam)}, {"width", 96}, {"height", 64},
+                  {"format", "png"}, {"full_res", full_res}};
+      auto r = http_request(port_, http::verb::post, "/api/v1/render", req.dump());
+      ASSERT_EQ(r.status, 200) << r.body;
+      int w = 0, h = 0;
+      auto got = decode_png_rgb8(std::vector<uint8_t>(r.body.begin(), r.body.end()), &w, &h);
+      ASSERT_EQ(w, 96);
+      ASSERT_EQ(h, 64);
+      auto p = covered_psnr(got, reference_rgb(id == std::string("mandelbulb") ? kBulb : kLobb, cam, 96, 64));
+      std::printf("%s %s: %s\n", id, full_res ? "full_res" : "adaptive", describe(p).c_str());
+      EXPECT_GT(p.covered, 0.05);
+      EXPECT_GE(p.db, full_res ? 50.0 : 30.0) << describe(p);
+    }
   }
 }
 

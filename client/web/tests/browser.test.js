@@ -180,7 +180,8 @@ test("the page reconnects after the server restarts", async () => {
 
 // The canvas of a page streaming from a Vulkan server against POST /api/v1/render of the
 // reference server for the scene the page sent (camera, TF, shading, size), compared over the
-// pixels the volume covers. The reference PNG is decoded by the page itself (an <img>).
+// pixels the volume covers (about 65 dB on lavapipe). The reference PNG is decoded by the page
+// itself (an <img>).
 test("on the default engine the page shows the reference engine's picture", async (t) => {
   let vk;
   try {
@@ -190,7 +191,7 @@ test("on the default engine the page shows the reference engine's picture", asyn
     throw e;
   }
   try {
-    const page = await browser.newPage({ viewport: { width: 400, height: 240 } });
+    const page = await browser.newPage({ viewport: { width: 600, height: 200 } });
     const sent = [];
     page.on("websocket", (ws) => ws.on("framesent", (f) => {
       if (typeof f.payload === "string") sent.push(JSON.parse(f.payload));
@@ -228,7 +229,7 @@ test("on the default engine the page shows the reference engine's picture", asyn
     console.log(`vulkan page vs reference render: ${db.psnr.toFixed(1)} dB over ${(100 * db.covered).toFixed(1)}% ` +
       `of ${state.w}x${state.h}, converged after ${state.pass} passes`);
     assert.ok(db.covered > 0.05, "the volume hardly shows");
-    assert.ok(db.psnr >= 40, `${db.psnr.toFixed(1)} dB`);
+    assert.ok(db.psnr >= 50, `${db.psnr.toFixed(1)} dB`);
     assert.equal((await page.evaluate(() => window.gridleap.errors)).length, 0);
     await page.close();
   } finally {
