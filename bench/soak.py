@@ -8,7 +8,8 @@ Each session sends camera updates (moving, as a drag does) and reads frames unti
 update; every 50th update is a still whose converged frame it waits for, every 100th a TF edit,
 every 250th a viewport change. "Flat": after the first quarter of the run (warm-up: pools,
 caches and encoders filling), the largest RSS of the last quarter is within 5 % (+ 8 MiB) of the
-largest of the second quarter, and descriptors and threads never exceed their warm-up maxima.
+largest of the second quarter and grows by less than 1 KiB per update (least squares after the
+warm-up), and descriptors and threads never exceed their warm-up maxima.
 
   build/venv-python/bin/python bench/soak.py [--sessions 8] [--updates 1000] [--engine vulkan]
 """
@@ -122,8 +123,14 @@ def main():
     warm_rss, end_rss = max(s["VmRSS"] for s in q1), max(s["VmRSS"] for s in q3)
     warm_fds, end_fds = max(s["fds"] for s in q2 + q1), max(s["fds"] for s in q3)
     warm_thr, end_thr = max(s["Threads"] for s in q2 + q1), max(s["Threads"] for s in q3)
+    # Least-squares slope of RSS over updates after the warm-up quarter: a leak of anything kept
+    # per frame (a picture, a message) shows as kilobytes per update.
+    tail = [s for s in samples[n // 4:] if s["updates"] > 0] or samples
+    mu, mr = sum(s["updates"] for s in tail) / len(tail), sum(s["VmRSS"] for s in tail) / len(tail)
+    var = sum((s["updates"] - mu) ** 2 for s in tail)
+    slope = sum((s["updates"] - mu) * (s["VmRSS"] - mr) for s in tail) / var if var else 0.0
     flat = {
-        "rss": end_rss <= warm_rss * 1.05 + 8 * 2**20,
+        "rss": end_rss <= warm_rss * 1.05 + 8 * 2**20 and slope < 1024,
         "fds": end_fds <= warm_fds,
         "threads": end_thr <= warm_thr,
     }
@@ -135,6 +142,7 @@ def main():
         "server_exit": rc,
         "peak_rss_mib": round(max(s["VmHWM"] for s in samples) / 2**20, 1),
         "rss_mib": {"warm": round(warm_rss / 2**20, 1), "end": round(end_rss / 2**20, 1)},
+        "rss_bytes_per_update": round(slope, 1),
         "fds": {"warm": warm_fds, "end": end_fds, "min": min(s["fds"] for s in samples)},
         "threads": {"warm": warm_thr, "end": end_thr},
         "frames_sent": next((float(l.split()[1]) for l in metrics.splitlines()
