@@ -1,6 +1,7 @@
 """The Python client against a server on the default engine (Vulkan; a session's cold frame
 starts with a preview pass): its pictures as the reference engine's server draws the same scenes,
-compared over the pixels the volume covers."""
+compared over the pixels the volume covers (about 65 dB on lavapipe: at these sizes the level rule
+picks the finest level, so the engines differ in arithmetic only)."""
 import numpy as np
 
 import gridleap
@@ -14,7 +15,9 @@ def covered_psnr(a, b):
     assert covered.mean() > 0.05, "the volume hardly shows"
     d = a[covered].astype(float) - b[covered].astype(float)
     mse = (d * d).mean()
-    return float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)
+    db = float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)
+    print("%.1f dB over %.1f %% of the pixels" % (db, 100 * covered.mean()))
+    return db
 
 
 def test_render_matches_the_reference_engine(vulkan_server, server):
@@ -22,7 +25,7 @@ def test_render_matches_the_reference_engine(vulkan_server, server):
     for ds in ("marschner-lobb", "mandelbulb"):
         got = v.render(ds, camera=CAM, size=(64, 48))
         assert v.last_stats["converged"] is True
-        assert covered_psnr(got, r.render(ds, camera=CAM, size=(64, 48))) >= 40, ds
+        assert covered_psnr(got, r.render(ds, camera=CAM, size=(64, 48))) >= 50, ds
 
 
 def test_stream_refines_to_the_reference_picture(vulkan_server, server):
@@ -33,7 +36,7 @@ def test_stream_refines_to_the_reference_picture(vulkan_server, server):
             frames.append(s.next_frame())
         assert [f.pass_ for f in frames] == sorted(set(f.pass_ for f in frames)), "passes of one frame must grow"
         assert frames[-1].image.shape == (60, 80, 3) and frames[-1].codec == "png"
-        assert covered_psnr(frames[-1].image, r.render("mandelbulb", size=(80, 60))) >= 40
+        assert covered_psnr(frames[-1].image, r.render("mandelbulb", size=(80, 60))) >= 50
         i = s.set_camera(CAM)
         f = s.wait_converged(input=i)
-        assert covered_psnr(f.image, r.render("mandelbulb", camera=CAM, size=(80, 60))) >= 40
+        assert covered_psnr(f.image, r.render("mandelbulb", camera=CAM, size=(80, 60))) >= 50
