@@ -3,6 +3,7 @@
 // left), and a disk that fills up during import and batch (one line naming the file, exit status
 // 1, nothing partial left on the disk).
 #include <signal.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
@@ -60,6 +61,34 @@ int run_on_small_disk(const std::string& mnt, int kib, const std::string& comman
   return rc == 99 ? -1 : rc;
 }
 
+// A whole file in one read (the stores here are megabytes, which a byte iterator crawls through
+// in a sanitizer build).
+std::vector<char> file_bytes(const std::string& p) {
+  std::ifstream f(p, std::ios::binary | std::ios::ate);
+  std::vector<char> b(f ? size_t(f.tellg()) : 0);
+  f.seekg(0);
+  f.read(b.data(), std::streamsize(b.size()));
+  return b;
+}
+
+bool has_partial(const std::string& dir) {
+  for (auto& e : fs::directory_iterator(dir))
+    if (e.path().extension() == ".partial") return true;
+  return false;
+}
+
+// True while `pid` has not exited (its exit status is left for wait_status).
+bool still_running(pid_t pid) {
+  siginfo_t info{};
+  return ::waitid(P_PID, id_t(pid), &info, WEXITED | WNOHANG | WNOWAIT) == 0 && info.si_pid == 0;
+}
+
+bool has_partial_of(const std::string& dir, pid_t pid) {
+  for (auto& e : fs::directory_iterator(dir))
+    if (e.path().filename().string().find("." + std::to_string(pid) + ".partial") != std::string::npos) return true;
+  return false;
+}
+
 std::string read_text(const std::string& p) {
   std::ifstream f(p);
   return std::string(std::istreambuf_iterator<char>(f), {});
@@ -67,9 +96,12 @@ std::string read_text(const std::string& p) {
 
 }  // namespace
 
-// Ten kills at moments drawn over an uninterrupted import's duration. After each, the store's
-// name holds the whole store (byte for byte the uninterrupted one) or nothing, and besides it at
-// most the killed run's temporary: each run removes the one the run before it left.
+// Ten kills at random moments of an import: two during start-up (before its temporary appears, as
+// timed on an uninterrupted import), eight while it writes (a moment drawn over the uninterrupted
+// import's writing time (its first 80 %), counted from when this run's temporary appears, as start-up times vary
+// much on a busy machine). After each, the store's name
+// holds the whole store (byte for byte the uninterrupted one) or nothing, and besides it at most
+// the killed run's temporary: each run removes the one the run before it left.
 TEST(ImportKilled, NoStoreIsEverHalfWrittenAndTheNextRunCleansUp) {
   TempDir d;
   std::string raw = d / "v.raw";
@@ -78,45 +110,64 @@ TEST(ImportKilled, NoStoreIsEverHalfWrittenAndTheNextRunCleansUp) {
   fs::create_directories(out_dir);
   std::string store = out_dir + "/v.glstore";
   std::vector<std::string> args = {"import", raw,   "--dims", "128,128,128", "--dtype", "uint16", "--brick",
-                                   "16",     "-q",  "--threads", "2",     "-o",      store};
+                                   "16",     "-q",  "--threads", "2",        "-o",      store};
+  // The uninterrupted import, watched: when its temporary appears, when it ends.
   auto t0 = std::chrono::steady_clock::now();
-  gltest::Run full = run_gridleap(d.path(), args);
+  pid_t pid = gltest::spawn_gridleap(args, d / "stdout.txt", d / "stderr.txt");
+  ASSERT_GT(pid, 0);
+  double created_s = -1;
+  int status = -1;
+  for (;;) {
+    if (created_s < 0 && has_partial(out_dir))
+      created_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    int st = 0;
+    if (::waitpid(pid, &st, WNOHANG) == pid) {
+      status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::microseconds(500));
+  }
   double whole_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  ASSERT_EQ(full.status, 0) << full.err;
-  auto want = read_file(store);
-  ASSERT_EQ(run_gridleap(d.path(), args).status, 0);
-  ASSERT_EQ(read_file(store), want) << "two imports of one volume differ: the comparison below cannot work";
+  ASSERT_EQ(status, 0) << read_text(d / "stderr.txt");
+  if (created_s < 0) created_s = 0;  // written faster than polled
+  auto want = file_bytes(store);
+  ASSERT_EQ(gltest::run_gridleap(d.path(), args).status, 0);
+  ASSERT_TRUE(file_bytes(store) == want) << "two imports of one volume differ: the comparison below cannot work";
 
   std::random_device rd;
   unsigned seed = rd();
   SCOPED_TRACE("seed " + std::to_string(seed));
   std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> moment(0.0, whole_s);
+  std::uniform_real_distribution<double> startup(0.0, created_s), writing(0.0, 0.8 * (whole_s - created_s));
   int mid_import = 0, mid_write = 0;
   for (int i = 0; i < 10; ++i) {
     fs::remove(store);
-    double at = moment(rng);
-    pid_t pid = gltest::spawn_gridleap(args, d / "stdout.txt", d / "stderr.txt");
+    bool during_startup = i < 2;
+    double at = during_startup ? startup(rng) : writing(rng);
+    pid = gltest::spawn_gridleap(args, d / "stdout.txt", d / "stderr.txt");
     ASSERT_GT(pid, 0);
+    while (!during_startup && !has_partial_of(out_dir, pid) && still_running(pid))
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
     std::this_thread::sleep_for(std::chrono::duration<double>(at));
     ::kill(pid, SIGKILL);
-    int status = gltest::wait_status(pid);
+    status = gltest::wait_status(pid);
     bool killed = status == 128 + SIGKILL;
     mid_import += killed;
-    SCOPED_TRACE("kill " + std::to_string(i) + " at " + std::to_string(at) + " s of " + std::to_string(whole_s));
-    if (fs::exists(store)) EXPECT_TRUE(read_file(store) == want) << "a store that is not the whole store";
+    SCOPED_TRACE("kill " + std::to_string(i) + " " + std::to_string(at) + " s " +
+                 (during_startup ? "after the start" : "after the temporary appeared"));
+    if (fs::exists(store)) EXPECT_TRUE(file_bytes(store) == want) << "a store that is not the whole store";
     else EXPECT_TRUE(killed) << "exited " << status << " without a store: " << read_text(d / "stderr.txt");
     auto left = names_in(out_dir);
     left.erase("v.glstore");
     EXPECT_LE(left.size(), killed ? 1u : 0u) << "temporaries of earlier runs are left: " << *left.begin();
-    mid_write += !left.empty();
+    mid_write += !left.empty() || (killed && fs::exists(store));  // writing, or between rename and exit
   }
-  std::printf("whole import %.2f s; of 10 kills %d landed mid-import, %d while the store was being written\n",
-              whole_s, mid_import, mid_write);
-  EXPECT_GE(mid_write, 3) << "too few kills landed while the store was being written";
+  std::printf("whole import %.2f s (temporary after %.2f s); of 10 kills %d landed before the import ended, %d "
+              "once the store was being written\n", whole_s, created_s, mid_import, mid_write);
+  EXPECT_GE(mid_write, 5) << "too few kills landed while the store was being written";
   gltest::Run again = run_gridleap(d.path(), args);
   ASSERT_EQ(again.status, 0) << again.err;
-  EXPECT_TRUE(read_file(store) == want);
+  EXPECT_TRUE(file_bytes(store) == want);
   EXPECT_EQ(names_in(out_dir), std::set<std::string>{"v.glstore"});
 }
 
