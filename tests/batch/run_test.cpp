@@ -187,7 +187,13 @@ TEST(BatchRun, DefaultEngineMatchesTheReference) {
   std::ofstream(dir / "vulkan.json") << j.dump(1);
   j["options"] = {{"engine", "reference"}, {"threads", 2}};
   std::ofstream(dir / "reference.json") << j.dump(1);
-  if (run_batch_bin(dir / "vulkan.json", dir / "vulkan") != 0) GTEST_SKIP() << "the Vulkan engine cannot run here";
+  std::string cmd = std::string(gridleap::test::gridleap_bin()) + " batch -q " + (dir / "vulkan.json").string() +
+                    " -o " + (dir / "vulkan").string() + " 2>" + (dir / "err.txt").string();
+  int rc = std::system(cmd.c_str());
+  std::ifstream ef(dir / "err.txt");
+  std::string err((std::istreambuf_iterator<char>(ef)), std::istreambuf_iterator<char>());
+  if (rc != 0 && err.find("vulkan: no ") != std::string::npos) GTEST_SKIP() << "the Vulkan engine cannot run here: " << err;
+  ASSERT_EQ(rc, 0) << err;
   ASSERT_EQ(run_batch_bin(dir / "reference.json", dir / "reference"), 0);
   for (int i = 0; i < 3; ++i) {
     char name[32];
