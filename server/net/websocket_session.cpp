@@ -88,11 +88,10 @@ void WebsocketSession::on_read(beast::error_code ec, std::size_t) {
   bool text = ws_.got_text();
   std::string msg = beast::buffers_to_string(buffer_.data());
   buffer_.consume(buffer_.size());
-  if (allow_message()) {
-    if (!text)
-      send_error("bad_message", "binary messages are not accepted from clients", false);
-    else
-      handle_message(msg);
+  if (!text) {
+    if (allow_message()) send_error("bad_message", "binary messages are not accepted from clients", false);
+  } else {
+    handle_message(msg);
   }
   if (close_after_) {
     maybe_write();
@@ -126,8 +125,16 @@ void WebsocketSession::handle_message(const std::string& msg) {
   try {
     j = nlohmann::json::parse(msg);
   } catch (const std::exception& e) {
-    return send_error("malformed_json", std::string("message: ") + e.what(), false);
+    if (allow_message()) send_error("malformed_json", std::string("message: ") + e.what(), false);
+    return;
   }
+  // An ack of a frame sent is never dropped: there is at most one per frame, and a dropped one
+  // would leave two frames unacknowledged for good, so the stream would stall (every other
+  // message, an ack of no frame sent included, counts towards the rate).
+  auto t = j.find("type"), seq = j.find("seq");
+  bool frame_ack = j.is_object() && t != j.end() && *t == "ack" && seq != j.end() && seq->is_number_unsigned() &&
+                   seq->get<uint64_t>() < next_seq_;
+  if (!frame_ack && !allow_message()) return;
   if (!j.is_object() || !j.contains("type") || !j["type"].is_string())
     return send_error("schema", "message: expected a JSON object with a string 'type'", false);
   std::string type = j["type"];

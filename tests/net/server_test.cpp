@@ -393,6 +393,24 @@ TEST_F(RateLimitTest, FloodIsDroppedWithAnError) {
   c.expect("opened");
 }
 
+// A client over the rate still gets its frames: its ack is not dropped with the flood. Dropped,
+// the two frames it leaves unacknowledged would hold back every later frame for good.
+TEST_F(RateLimitTest, AcksAreNeverDropped) {
+  StreamClient c(port_);
+  c.start("marschner-lobb", 24, 24);
+  auto converged_of = [](uint32_t input) {
+    return [input](const Message& m) { return m.binary && m.h.input == input && (m.h.flags & net::kFlagConverged); };
+  };
+  c.read_until(converged_of(0), false);
+  c.send({{"type", "camera"}, {"camera", camera_json(orbit(0.5))}, {"id", 1}, {"moving", false}});
+  Message second = c.read_until(converged_of(1), false);  // two frames unacknowledged now
+  c.send({{"type", "camera"}, {"camera", camera_json(orbit(1.0))}, {"id", 2}, {"moving", false}});
+  for (int i = 0; i < 100; ++i) c.send({{"type", "options"}, {"shading", false}});
+  c.send({{"type", "ack"}, {"seq", second.h.seq}});
+  c.expect_error("rate_limited");
+  c.read_until(converged_of(2), true, 10s);
+}
+
 class SessionLimitTest : public ServerTest {
   void adjust(net::ServerConfig& c) override { c.max_sessions = 2; }
 };
