@@ -29,8 +29,9 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME mutation_shaders
          COMMAND Python3::Interpreter ${GRIDLEAP_ROOT}/tests/mutation/run.py --build ${CMAKE_BINARY_DIR})
 set_tests_properties(mutation_shaders PROPERTIES TIMEOUT 900)
-# The CLI tests write their bad inputs with the store's format libraries (libtiff, zlib).
-gridleap_test_dir(cli gridleap_core gridleap_store)
+# The CLI tests write their bad inputs with the store's format libraries (libtiff, zlib) and
+# read the images the commands wrote with the image library.
+gridleap_test_dir(cli gridleap_core gridleap_store gridleap_image)
 
 # The clients' suites run against the built binary: node's test runner (frame vectors and the
 # headless Chromium test) and pytest (Python client against a live server). deploy/test.sh
