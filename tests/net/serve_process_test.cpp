@@ -286,8 +286,9 @@ TEST(CorruptStore, BricksCorruptedWhileSessionsRunFailThoseFrames) {
   intact.start();
   uint16_t port = server.port();
   StreamClient a(port), b(port);
-  a.start("ramp", 32, 32);
-  b.start("ramp", 40, 24);
+  // Views large enough to sample level 0 (rendering-model §12), whose bricks outgrow the cache.
+  a.start("ramp", 128, 128);
+  b.start("ramp", 144, 96);
   a.converged_frame(0);
   b.converged_frame(0);
   corrupt_bricks(store);

@@ -47,7 +47,7 @@ Camera orbit(double angle, double r = 2.2) {
   return c;
 }
 
-std::vector<uint8_t> reference_rgb(const std::string& spec, const Camera& cam, int w, int h) {
+std::vector<uint8_t> reference_rgb(const std::string& spec, const Camera& cam, int w, int h, bool full_res = false) {
   RendererConfig cfg;
   cfg.engine = Engine::Reference;
   cfg.threads = 2;
@@ -56,6 +56,7 @@ std::vector<uint8_t> reference_rgb(const std::string& spec, const Camera& cam, i
   FrameParams p;
   p.width = w;
   p.height = h;
+  p.full_res = full_res;
   FrameStats st = render_frame(*r, cam, default_tf(), p);
   EXPECT_TRUE(st.converged);
   const float bg[3] = {0, 0, 0};
@@ -102,9 +103,8 @@ class ServerVulkanTest : public ::testing::Test {
 
 // POST /api/v1/render on the Vulkan engine, for a cold and then a warm renderer, against the
 // reference engine's picture of the same scene (PSNR over the pixels the volume covers): at full
-// resolution as close as the engines' arithmetic allows (about 64 dB on lavapipe), and on the
-// default level choice (coarser levels where a voxel is under a pixel, which the reference engine
-// does not choose) no further than the adaptive tests of the renderer allow.
+// resolution and on the default level choice (rendering-model §12 in both engines) as close as
+// the engines' arithmetic allows (about 64 dB on lavapipe).
 TEST_F(ServerVulkanTest, RenderEndpointMatchesTheReferenceEngine) {
   for (const char* id : {"mandelbulb", "marschner-lobb", "mandelbulb"}) {
     for (bool full_res : {true, false}) {
@@ -118,10 +118,10 @@ TEST_F(ServerVulkanTest, RenderEndpointMatchesTheReferenceEngine) {
       auto got = decode_png_rgb8(std::vector<uint8_t>(r.body.begin(), r.body.end()), &w, &h);
       ASSERT_EQ(w, 96);
       ASSERT_EQ(h, 64);
-      auto p = covered_psnr(got, reference_rgb(id == std::string("mandelbulb") ? kBulb : kLobb, cam, 96, 64));
+      auto p = covered_psnr(got, reference_rgb(id == std::string("mandelbulb") ? kBulb : kLobb, cam, 96, 64, full_res));
       std::printf("%s %s: %s\n", id, full_res ? "full_res" : "adaptive", describe(p).c_str());
       EXPECT_GT(p.covered, 0.05);
-      EXPECT_GE(p.db, full_res ? 50.0 : 30.0) << describe(p);
+      EXPECT_GE(p.db, 50.0) << describe(p);
     }
   }
 }
