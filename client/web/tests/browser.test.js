@@ -558,7 +558,8 @@ test("on the default engine the page shows the reference engine's picture", asyn
     console.log(`vulkan page vs reference render: ${db.psnr.toFixed(1)} dB over ${(100 * db.covered).toFixed(1)}% ` +
       `of ${state.w}x${state.h}, converged after ${state.pass} passes`);
     assert.ok(db.covered > 0.05, "the volume hardly shows");
-    assert.ok(db.psnr >= 50, `${db.psnr.toFixed(1)} dB`);
+    // Both engines choose levels (rendering-model §12): the adaptive floor of docs/testing.md.
+    assert.ok(db.psnr >= 45, `${db.psnr.toFixed(1)} dB`);
     assert.equal((await page.evaluate(() => window.gridleap.errors)).length, 0);
     await page.close();
   } finally {
