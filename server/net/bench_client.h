@@ -41,6 +41,25 @@ class BenchClient {
     ws_.text(true);
     ws_.write(asio::buffer(j.dump()));
   }
+  // Reads messages up to the next stats message (acking frames), counting it into s.
+  void read_stats(Sample& s) {
+    for (;;) {
+      buf_.consume(buf_.size());
+      ws_.read(buf_);
+      if (ws_.got_binary()) {
+        std::string d = beast::buffers_to_string(buf_.data());
+        FrameHeader h = decode_frame(reinterpret_cast<const uint8_t*>(d.data()), d.size());
+        send({{"type", "ack"}, {"seq", h.seq}});
+        continue;
+      }
+      auto j = json::parse(beast::buffers_to_string(buf_.data()));
+      if (j.value("type", "") == "error") throw Error("bench serve: server error: " + j.dump());
+      if (j.value("type", "") == "stats") {
+        s.bricks_loaded += j.value("bricks_loaded", uint64_t(0));
+        return;
+      }
+    }
+  }
   // Reads until a frame with this input (and converged, if asked) arrives; acks every frame.
   void wait(uint32_t input, bool want_converged, Sample& s, double* first_ms, BenchClock::time_point t0) {
     bool first = false;

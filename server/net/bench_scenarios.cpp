@@ -60,7 +60,9 @@ double open_converged(BenchClient& c, const ServeBenchOptions& o, const std::str
   c.send({{"type", "camera"}, {"camera", camera_at(angle)}, {"id", 1}, {"moving", false}});
   c.send({{"type", "open"}, {"dataset", dataset}, {"id", 2}});
   c.wait(2, true, s, nullptr, t0);
-  return ms_between(t0, BenchClock::now());
+  double ms = ms_between(t0, BenchClock::now());
+  c.read_stats(s);  // the converged frame's own stats follow it
+  return ms;
 }
 
 // A stream client that sends camera updates on a clock, whatever the frames do, and times each
