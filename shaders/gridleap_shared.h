@@ -70,6 +70,21 @@ GLP_CONST(uint, FRAME_FRESH, 64u);  // the frame's first pass: every ray starts 
 // The dispatch of a first pass over the tiles whose rays meet nothing: the march is compiled out
 // (CPU drivers run every loop body once per SIMD row, even with no lane in it).
 GLP_CONST(uint, FRAME_EMPTY, 128u);
+// The compositing mode (rendering model sections 8 and 11) in bits 8-10: (flags & FRAME_MODE_MASK)
+// >> FRAME_MODE_SHIFT is one of MODE_*. A slice is a ray of one sample a pixel.
+GLP_CONST(uint, FRAME_MODE_SHIFT, 8u);
+GLP_CONST(uint, FRAME_MODE_MASK, 0x700u);
+GLP_CONST(uint, MODE_DVR, 0u);
+GLP_CONST(uint, MODE_MIP, 1u);
+GLP_CONST(uint, MODE_MINIP, 2u);
+GLP_CONST(uint, MODE_ISO, 3u);
+GLP_CONST(uint, MODE_SLICE, 4u);
+GLP_CONST(uint, FRAME_CUT, 0x800u);     // clip planes or a crop box (section 9): ModeUniforms
+GLP_CONST(uint, FRAME_JITTER, 0x1000u); // samples shifted by the pixel's PCG hash (section 10)
+GLP_CONST(uint, MAX_CLIP_PLANES, 6u);
+// MIP and MinIP (not the other modes): a cell holds, instead of its empty radius, its largest
+// (MIP) or smallest (MinIP) normalised value quantised conservatively to CELL_RADIUS_MAX steps,
+// so that a ray leaps a cell that cannot change its extreme.
 
 GLP_CONST(uint, MAX_LEVELS, 24u);
 GLP_CONST(uint, MAX_PROBES, 10u);   // hash-table probes before a request is dropped
@@ -113,6 +128,19 @@ struct FrameUniforms {
   LevelInfo levels[MAX_LEVELS];
 };
 
+// What the modes of rendering model sections 8-11 add to a frame (after the levels).
+struct ModeUniforms {
+  vec4 iso;        // x iso value in texel units (mode iso), yzw unused
+  vec4 crop_lo;    // xyz u0 of the crop box (texture coordinates), w unused
+  vec4 crop_hi;    // xyz u1
+  vec4 clip[MAX_CLIP_PLANES];  // xyz normal, w offset (world); w = 3e38 where unused
+};
+
+struct ModeFrame {
+  FrameUniforms fr;
+  ModeUniforms md;
+};
+
 struct RayState {
   vec4 color;      // premultiplied (C, A) where the ray resumes
   uint k;          // index of the next sample: t_k = t0 + (k + 0.5) * Delta
@@ -141,6 +169,8 @@ static_assert(sizeof(LevelInfo) == 32);
 static_assert(sizeof(FrameUniforms) == 12 * 16 + MAX_LEVELS * 32);
 static_assert(offsetof(FrameUniforms, levels) == 12 * 16);
 static_assert(offsetof(FrameUniforms, image) == 9 * 16);
+static_assert(sizeof(ModeUniforms) == (3 + MAX_CLIP_PLANES) * 16);
+static_assert(offsetof(ModeFrame, md) == sizeof(FrameUniforms));
 static_assert(sizeof(RayState) == 48);
 static_assert(offsetof(RayState, k) == 16 && offsetof(RayState, samples) == 32 && offsetof(RayState, t_end) == 36);
 static_assert(sizeof(Counters) == 16);

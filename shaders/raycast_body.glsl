@@ -94,15 +94,35 @@ int level_at(float t) {
   return clamp(int(lf), 0, int(LEVELS) - 1);
 }
 
-// The index of the first sample past t (at least one past k): where a leap lands.
-uint sample_past(uint k, float t, float t0, float Delta) {
-  return max(k + 1u, uint(max(ceil((t - t0) / Delta - 0.5), 0.0)));
+// The index of the first sample past t (at least one past k): where a leap lands. Sample k sits
+// at t0 + (k + jit) Delta (jit 0.5 without jitter).
+uint sample_past(uint k, float t, float t0, float Delta, float jit) {
+  return max(k + 1u, uint(max(ceil((t - t0) / Delta - jit), 0.0)));
+}
+
+// Rendering model section 10: the fraction of a step by which a pixel's samples move.
+float pixel_jitter(uint x) {
+  uint state = x * 747796405u + 2891336453u;
+  uint word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
+  uint h = (word >> 22u) ^ word;
+  return float(h >> 8u) * (1.0 / 16777216.0);
+}
+
+// Rendering model section 9: whether the point at texture coordinate uu survives the crop box
+// and the clip planes (unused planes have offset 3e38).
+bool kept(vec3 uu) {
+  if (any(lessThan(uu, md.crop_lo.xyz)) || any(greaterThan(uu, md.crop_hi.xyz))) return false;
+  vec3 pw = uu * (2.0 * fr.half_size.xyz) - fr.half_size.xyz;
+  for (uint i = 0u; i < MAX_CLIP_PLANES; ++i)
+    if (dot(md.clip[i].xyz, pw) > md.clip[i].w) return false;
+  return true;
 }
 
 #define texel_at(slot_base, local) sample_brick(slot, slot_base, (local) + float(GHOST))
 
 void main() {
   const uint fflags = FRAME_FLAGS;
+  const uint mode = (fflags & FRAME_MODE_MASK) >> FRAME_MODE_SHIFT;
   uint W = fr.image.x, H = fr.image.y;
   // A frame's first pass runs every pixel; a resuming pass only the rays the last pass left
   // unfinished, from its list (one invocation each, dispatched 1D): finished rays keep their
@@ -146,6 +166,14 @@ void main() {
     const int nl = int(LEVELS);
     bool missed = false;
     RayState resume = st;
+    float jit = (fflags & FRAME_JITTER) != 0u ? pixel_jitter(pix.x + W * pix.y) : 0.5;
+    // Mode iso: the previous sample of this brick (re-read after a leap or on entering a brick,
+    // so that a crossing next to a leapt cell is found), as a texel value at t_prev.
+    bool prev_ok = false;
+    float v_prev = 0.0, t_prev = 0.0;
+    // The iso value in texel units and its normalised value.
+    float iso_t = md.iso.x;
+    float s_iso = clamp(iso_t * fr.value_map.x + fr.value_map.y, 0.0, 1.0);
 
     {
       float x = 2.0 * (float(pix.x) + 0.5) / float(W) - 1.0;
@@ -170,6 +198,12 @@ void main() {
       float t1 = min(tx.x, min(tx.y, tx.z));
       float Delta = fr.params.x * fr.half_size.w;
       float ert = fr.params.y;
+      if (mode == MODE_SLICE) {
+        // One sample a pixel, at the pixel's point on the plane (t = 0): inside the box only.
+        bool inside = all(greaterThanEqual(ou, vec3(0.0))) && all(lessThanEqual(ou, vec3(1.0)));
+        t0 = -0.5 * Delta;
+        t1 = inside ? 0.5 * Delta : t0;
+      }
       const uint b = BRICK;
       uint mark = fr.image.w;
       uint k = st.k;
@@ -179,9 +213,9 @@ void main() {
         // start and ends at its end, as if it had leapt there.
         vec2 tr = (fflags & FRAME_EMPTY) != 0u ? vec2(3.0e38, -3.0e38) : tile_range[(pix.y / RAY_TILE) * fr.list.w + pix.x / RAY_TILE];
         float lo = max(tr.x, t0), hi = min(tr.y, t1);
-        bool any = t0 + 0.5 * Delta < t1;
+        bool any = t0 + jit * Delta < t1;
         if (lo < hi) {
-          k = uint(max(ceil((lo - t0) / Delta - 0.5), 0.0));
+          k = uint(max(ceil((lo - t0) / Delta - jit), 0.0));
           if (any && (k > 0u || hi < t1)) flags |= RAY_LEAPT;
           t1 = hi;
         } else {
@@ -216,7 +250,7 @@ void main() {
       do {
         if (pend) {
           pend = false;
-          float tk = t0 + (float(k) + 0.5) * Delta;
+          float tk = t0 + (float(k) + jit) * Delta;
           vec3 u = ou + tk * du;
           int L = level_at(tk);
           ivec3 bk = brick_at(L, u);
@@ -265,11 +299,11 @@ void main() {
           }
           uint wsf = ws & PT_FLAG_MASK;
           if (Ls >= nl || wsf == PT_EMPTY_TREE) {
-            k = sample_past(k, texit, t0, Delta);
+            k = sample_past(k, texit, t0, Delta, jit);
           } else {
             float tend = min(texit, brick_exit(Ls, bks, ou, du));
             if (wsf == PT_EMPTY) {
-              k = sample_past(k, tend, t0, Delta);
+              k = sample_past(k, tend, t0, Delta, jit);
             } else {
               forced = true;
               fLs = Ls; fbks = bks; fws = ws; ftend = tend;
@@ -286,7 +320,7 @@ void main() {
         float texit;
         bool end = false;
         for (;;) {
-          float tk = t0 + (float(k) + 0.5) * Delta;
+          float tk = t0 + (float(k) + jit) * Delta;
           if (tk >= t1 || acc.a >= ert) {
             end = true;
             break;
@@ -300,7 +334,7 @@ void main() {
           wf = w & PT_FLAG_MASK;
           if (forced || (wf != PT_EMPTY && wf != PT_EMPTY_TREE)) break;
           flags |= RAY_LEAPT;
-          k = sample_past(k, texit, t0, Delta);
+          k = sample_past(k, texit, t0, Delta, jit);
         }
         if (end) break;
         int Ls = L;
@@ -333,9 +367,10 @@ void main() {
         uint cell_base = slot * ((cb * cb * cb * CELL_BITS + 31u) / 32u);
         bvec3 dpos = greaterThan(du, vec3(0.0));
         uint cached_cw = 0xFFFFFFFFu, cached_bits = 0u;
+        prev_ok = false;
         // The first sample belongs to this brick by construction; later ones while inside.
         do {
-          float t = t0 + (float(k) + 0.5) * Delta;
+          float t = t0 + (float(k) + jit) * Delta;
           vec3 uu = ou + t * du;
           vec3 c = clamp(uu * n - 0.5, vec3(0.0), n - 1.0);
           vec3 local = clamp(c - bo, vec3(-0.5), vec3(fb - 0.5));
@@ -354,6 +389,12 @@ void main() {
             cached_cw = cw;
           }
           uint r = (cached_bits >> ((cidx % per_word) * CELL_BITS)) & CELL_RADIUS_MAX;
+          if (mode == MODE_MIP || mode == MODE_MINIP) {
+            // The cell's quantised extreme: leapt (alone) when it cannot move the ray's.
+            float q = float(r) * (1.0 / float(CELL_RADIUS_MAX));
+            bool still = acc.g > 0.0 && (mode == MODE_MIP ? q <= acc.r : q >= acc.r);
+            r = still ? 1u : 0u;
+          }
           if (r != 0u) {
             // The cube of cells within r - 1 of this one is empty: the next sample is the first
             // one past its far face. Faces at the brick's edge are open (tend bounds the leap).
@@ -366,15 +407,80 @@ void main() {
                                     dpos.z ? ch.z == int(cb) : cl.z == 0);
             tc = mix(tc, vec3(3.0e38), bvec3(uvec3(open_face) | uvec3(lessThan(abs(du), vec3(1e-30)))));
             float tcell = min(min(tc.x, min(tc.y, tc.z)), min(tend, t1));
-            k = sample_past(k, tcell, t0, Delta);
+            k = sample_past(k, tcell, t0, Delta, jit);
             flags |= RAY_LEAPT;
+            prev_ok = false;
+            continue;
+          }
+          if ((fflags & FRAME_CUT) != 0u && !kept(uu)) {
+            // A cut-away sample adds nothing and does not stop the ray (section 9).
+            k += m;
+            prev_ok = false;
             continue;
           }
           float texel = texel_at(slot_base, local);
           float s = clamp(texel * fr.value_map.x + fr.value_map.y, 0.0, 1.0);
-          vec4 c4 = tf_lookup(s);
           nsamp += 1u;
           lod_sum += float(Ls);
+          if (mode != MODE_DVR) {
+            if (mode == MODE_MIP || mode == MODE_MINIP) {
+              // acc.r: the extreme so far, acc.g: 1 once there is one (main turns it into colour).
+              if (acc.g == 0.0 || (mode == MODE_MIP ? s > acc.r : s < acc.r)) acc.r = s;
+              acc.g = 1.0;
+              flags |= RAY_SAMPLED;
+              k += m;
+              // Nothing passes the end of the TF's range: the ray is done (acc.a ends it).
+              if (mode == MODE_MIP ? acc.r >= 1.0 : acc.r <= 0.0) {
+                acc.a = 1.0;
+                break;
+              }
+              continue;
+            }
+            if (mode == MODE_SLICE) {
+              acc = vec4(tf_lookup(s).rgb, 1.0);
+              flags |= RAY_SAMPLED;
+              k += m;
+              break;
+            }
+            // Mode iso (section 8): the first crossing between two consecutive kept samples.
+            if (!prev_ok && k >= m) {
+              float tp = t0 + (float(k - m) + jit) * Delta;
+              vec3 up_ = ou + tp * du;
+              if ((fflags & FRAME_CUT) == 0u || kept(up_)) {
+                vec3 cp = clamp(up_ * n - 0.5, vec3(0.0), n - 1.0);
+                v_prev = texel_at(slot_base, clamp(cp - bo, vec3(-2.0), vec3(fb + 1.0)));
+                t_prev = tp;
+                prev_ok = true;
+              }
+            }
+            if (prev_ok && (v_prev - iso_t) * (texel - iso_t) <= 0.0 && v_prev != texel) {
+              float ts = t_prev + (t - t_prev) * (iso_t - v_prev) / (texel - v_prev);
+              vec3 cs = clamp((ou + ts * du) * n - 0.5, vec3(0.0), n - 1.0);
+              vec3 ls = clamp(cs - bo, vec3(-1.0), vec3(fb));
+              vec3 g;
+              g.x = texel_at(slot_base, ls + vec3(1, 0, 0)) - texel_at(slot_base, ls - vec3(1, 0, 0));
+              g.y = texel_at(slot_base, ls + vec3(0, 1, 0)) - texel_at(slot_base, ls - vec3(0, 1, 0));
+              g.z = texel_at(slot_base, ls + vec3(0, 0, 1)) - texel_at(slot_base, ls - vec3(0, 0, 1));
+              g *= 0.5;
+              vec3 rgb = tf_lookup(s_iso).rgb;
+              if (length(g) >= fr.value_map.z) {
+                vec3 gw = g * n / (2.0 * hs);
+                float nl_ = abs(dot(gw, d)) / length(gw);
+                rgb = rgb * (0.3 + 0.7 * nl_) + 0.2 * pow(nl_, 20.0);
+              }
+              acc = vec4(rgb, 1.0);
+              depth = ts;
+              flags |= RAY_HAS_DEPTH | RAY_SAMPLED;
+              k += m;
+              break;
+            }
+            prev_ok = true;
+            v_prev = texel;
+            t_prev = t;
+            k += m;
+            continue;
+          }
+          vec4 c4 = tf_lookup(s);
           if (c4.a > 0.0) {
             flags |= RAY_SAMPLED;
             // The table holds opacity already corrected for Delta (model section 3); coarse
@@ -406,7 +512,7 @@ void main() {
           }
           k += m;
           if (acc.a >= ert) break;
-        } while (t0 + (float(k) + 0.5) * Delta < min(tend, t1));
+        } while (t0 + (float(k) + jit) * Delta < min(tend, t1));
       }
       } while (pend);
       }
@@ -421,6 +527,11 @@ void main() {
              : ((flags & RAY_LEAPT) != 0u || nsamp > 0u) ? CLASS_EMPTY : CLASS_NONE;
     float mean_lod = nsamp > 0u ? lod_sum / float(nsamp) : 0.0;
     vec4 outc = acc;
+    if (mode == MODE_MIP || mode == MODE_MINIP) {
+      // Section 8: the TF at the extreme, its opacity uncorrected (the table is baked so).
+      vec4 c4 = tf_lookup(acc.r);
+      outc = acc.g > 0.0 ? vec4(c4.a * c4.rgb, c4.a) : vec4(0.0);
+    }
     if ((fflags & FRAME_DEBUG_CLASS) != 0u) {
       outc = cls == CLASS_EMPTY ? vec4(0, 1, 0, 1) : cls == CLASS_SATURATED ? vec4(0, 0, 1, 1)
            : cls == CLASS_DENSE ? vec4(1, 0, 0, 1) : vec4(0);

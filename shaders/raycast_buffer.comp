@@ -13,7 +13,7 @@ layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
 layout(constant_id = 4) const uint LEVELS = 1u;
 layout(constant_id = 5) const uint BRICK = 32u;
 
-layout(std140, binding = BIND_FRAME) uniform FrameBlock { FrameUniforms fr; };
+layout(std140, binding = BIND_FRAME) uniform FrameBlock { FrameUniforms fr; ModeUniforms md; };
 layout(std430, binding = BIND_PAGES) readonly buffer Pages { uint page[]; };
 layout(std430, binding = BIND_HASH) coherent buffer Hash { uint hash_table[]; };
 layout(std430, binding = BIND_RAYS) buffer Rays { uvec4 rays4[]; };  // RayState[], 3 words of 16 bytes each

@@ -15,6 +15,7 @@
 
 #include "batch_schema.h"
 #include "core/error.h"
+#include "render/render_params.h"
 
 namespace gridleap::batch {
 namespace {
@@ -257,12 +258,10 @@ Job parse_job(const nlohmann::json& j, const std::string& where, const std::stri
   RendererConfig& cfg = job.config;
   if (j.contains("options")) {
     const auto& o = j["options"];
-    p.step = get_or(o, "step", p.step);
-    p.ert = get_or(o, "ert", p.ert);
-    p.pixel_error = get_or(o, "pixel_error", p.pixel_error);
-    p.shading = get_or(o, "shading", p.shading);
-    p.full_res = get_or(o, "full_res", p.full_res);
-    p.max_passes = get_or(o, "max_passes", p.max_passes);
+    RenderSpec spec;
+    spec.frame = p;
+    apply_render_json(o, spec, where + ": options");
+    p = spec.frame;
     if (o.contains("strategy")) p.strategy = o["strategy"] == "global" ? Strategy::Global : Strategy::Greedy;
     if (o.contains("engine")) cfg.engine = o["engine"] == "reference" ? Engine::Reference : Engine::Vulkan;
     cfg.brick = get_or(o, "brick", cfg.brick);

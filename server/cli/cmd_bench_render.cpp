@@ -2,6 +2,7 @@
 // the working set and the peak RSS of the process.
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <memory>
 
@@ -9,6 +10,7 @@
 #include "cli/command.h"
 #include "core/error.h"
 #include "image/encode.h"
+#include "render/render_params.h"
 
 namespace {
 
@@ -20,6 +22,7 @@ struct BenchRenderArgs {
   uint32_t hash_size = 4096;
   double step = 0.5, pixel_error = 1.0, ert = 0.99;
   bool full_res = false, shading = false, per_pass = false;
+  std::string mode = "dvr", iso, modes_json;  // rendering model sections 8-11
 };
 
 gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli::Runner& run) {
@@ -48,6 +51,12 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
   sub->add_option("--tf", a->tf, "transfer function JSON (default: grey ramp)");
   sub->add_flag("--full-res", a->full_res, "force level 0");
   sub->add_flag("--shading", a->shading, "Blinn-Phong shading");
+  sub->add_option("--mode", a->mode, "dvr | mip | minip | iso")
+      ->check(CLI::IsMember({"dvr", "mip", "minip", "iso"}))
+      ->capture_default_str();
+  sub->add_option("--iso", a->iso, "isosurface value of --mode iso, data units");
+  sub->add_option("--modes-json", a->modes_json,
+                  "render parameters of the modes as JSON (mode, iso, clip, crop, jitter, slice), e.g. a slice");
   sub->add_flag("--per-pass", a->per_pass, "include every pass's stats");
   sub->add_option("--first-image", a->first_image, "write the first frame's converged image here (PNG/EXR)");
   sub->add_option("--dump-raw", a->dump_raw, "write level 0 as raw (x fastest) and exit (for bench/peers)");
@@ -74,6 +83,22 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
     p.max_passes = a->max_passes;
     p.preview = a->preview;
     p.strategy = parse_strategy(a->strategy);
+    {
+      nlohmann::json mj = {{"mode", a->mode}};
+      if (!a->iso.empty()) {
+        char* end = nullptr;
+        double v = std::strtod(a->iso.c_str(), &end);
+        mj["iso"] = end && *end == 0 ? nlohmann::json(v) : nlohmann::json(a->iso);
+      }
+      if (!a->modes_json.empty()) {
+        try {
+          mj.update(nlohmann::json::parse(a->modes_json));
+        } catch (const nlohmann::json::exception& e) {
+          throw UsageError(std::string("--modes-json: not valid JSON (") + e.what() + ")");
+        }
+      }
+      apply_mode_json(mj, p.modes);
+    }
     RendererConfig cfg;
     cfg.engine = parse_engine(a->engine);
     cfg.brick = a->brick;
@@ -106,7 +131,8 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
                      {"cache_mb", a->cache_mb}, {"hash_size", a->hash_size}, {"frames", a->frames},
                      {"step", a->step}, {"pixel_error", a->pixel_error}, {"ert", a->ert},
                      {"full_res", a->full_res}, {"shading", a->shading}, {"strategy", a->strategy},
-                     {"max_passes", a->max_passes}, {"preview", a->preview}, {"tf_digest", tf_digest(tf)}};
+                     {"max_passes", a->max_passes}, {"preview", a->preview}, {"tf_digest", tf_digest(tf)},
+                     {"modes", mode_to_json(p.modes)}};
     out["open_ms"] = open_ms;
     out["renderer_init_ms"] = init_ms;
     out["scenarios"] = nlohmann::json::array();

@@ -14,6 +14,7 @@
 #include "core/tf.h"
 #include "image/encode.h"
 #include "render/frame_renderer.h"
+#include "render/render_params.h"
 #include "store/brick_source.h"
 
 namespace {
@@ -26,6 +27,11 @@ struct RenderArgs {
   uint64_t pool_mb = 256, cache_mb = 1024;
   uint32_t hash_size = 4096;
   double step = 0.5, ert = 0.99, pixel_error = 1.0;
+  // Modes (rendering model sections 8-11), handed to the render parameters' parser by their
+  // JSON names.
+  std::string mode = "dvr", iso, crop, slice_origin, slice_right, slice_up, slice_width;
+  std::vector<std::string> clip;
+  bool jitter = false;
 };
 
 // A JSON file as the user gave it; any problem is a one-line error naming the file.
@@ -63,6 +69,51 @@ void parse_background(const std::string& s, float bg[3]) {
   }
 }
 
+// "1,2,3" as a JSON array of numbers; a part that is not a number stays a string, which the
+// parameters' parser then names ("crop[2]: not a number"). A wrong count is the flag's error.
+nlohmann::json number_list(const std::string& s, size_t n, const std::string& flag, const char* form) {
+  nlohmann::json out = nlohmann::json::array();
+  size_t start = 0;
+  for (;;) {
+    size_t comma = s.find(',', start);
+    std::string part = s.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    char* end = nullptr;
+    double v = std::strtod(part.c_str(), &end);
+    if (!part.empty() && end && *end == 0)
+      out.push_back(v);
+    else
+      out.push_back(part);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  if (out.size() != n) throw gridleap::UsageError(flag + ": expected " + form + ", got '" + s + "'");
+  return out;
+}
+
+// The mode flags as the render parameters' JSON (mode, iso, clip, crop, jitter, slice).
+nlohmann::json mode_json(const RenderArgs& a) {
+  nlohmann::json j = {{"mode", a.mode}};
+  if (!a.iso.empty()) j["iso"] = number_list(a.iso, 1, "--iso", "a number")[0];
+  if (!a.clip.empty()) {
+    j["clip"] = nlohmann::json::array();
+    for (const auto& c : a.clip) {
+      auto v = number_list(c, 4, "--clip", "NX,NY,NZ,D");
+      j["clip"].push_back({{"normal", {v[0], v[1], v[2]}}, {"offset", v[3]}});
+    }
+  }
+  if (!a.crop.empty()) j["crop"] = number_list(a.crop, 6, "--crop", "U0X,U0Y,U0Z,U1X,U1Y,U1Z");
+  if (a.jitter) j["jitter"] = true;
+  bool any_slice = !a.slice_origin.empty() || !a.slice_right.empty() || !a.slice_up.empty() || !a.slice_width.empty();
+  if (any_slice) {
+    if (a.slice_width.empty()) throw gridleap::UsageError("--slice-width: required by a slice");
+    j["slice"] = {{"origin", a.slice_origin.empty() ? nlohmann::json::array({0, 0, 0}) : number_list(a.slice_origin, 3, "--slice-origin", "X,Y,Z")},
+                  {"right", a.slice_right.empty() ? nlohmann::json::array({1, 0, 0}) : number_list(a.slice_right, 3, "--slice-right", "X,Y,Z")},
+                  {"up", a.slice_up.empty() ? nlohmann::json::array({0, 1, 0}) : number_list(a.slice_up, 3, "--slice-up", "X,Y,Z")},
+                  {"width", number_list(a.slice_width, 1, "--slice-width", "a number")[0]}};
+  }
+  return j;
+}
+
 int run_render(const RenderArgs& a) {
   using namespace gridleap;
   ImageFormat fmt = parse_image_format(a.out);
@@ -70,23 +121,24 @@ int run_render(const RenderArgs& a) {
   parse_size(a.size, &p.width, &p.height);
   float bg[3];
   parse_background(a.background, bg);
-  p.step = a.step;
-  p.ert = a.ert;
-  p.pixel_error = a.pixel_error;
-  p.shading = a.shading;
-  p.full_res = a.full_res;
-  p.max_passes = a.max_passes;
   p.preview = a.preview;
   p.strategy = a.strategy == "global" ? Strategy::Global : Strategy::Greedy;
   p.debug = a.debug == "classification" ? DebugView::Classification
             : a.debug == "lod"          ? DebugView::Lod
                                         : DebugView::None;
-  if (!(p.step > 0) || !std::isfinite(p.step)) throw UsageError("--step: must be positive");
-  if (!(p.ert > 0 && p.ert <= 1)) throw UsageError("--ert: must be in (0, 1]");
-  if (!(p.pixel_error > 0) || !std::isfinite(p.pixel_error))
-    throw UsageError("--pixel-error: must be positive");
-  if (p.max_passes < 1) throw UsageError("--max-passes: must be at least 1");
-  if (p.preview < 0 || p.preview > 64) throw UsageError("--preview " + std::to_string(p.preview) + ": must be 0 to 64");
+  // The flags become the render parameters' JSON, checked by the one parser (errors name the
+  // parameter: "iso: not a number").
+  nlohmann::json j = mode_json(a);
+  j["step"] = a.step;
+  j["ert"] = a.ert;
+  j["pixel_error"] = a.pixel_error;
+  j["shading"] = a.shading;
+  j["full_res"] = a.full_res;
+  j["max_passes"] = a.max_passes;
+  RenderSpec spec;
+  spec.frame = p;
+  apply_render_json(j, spec);
+  p = spec.frame;
 
   // Bad files are run-time errors (exit 1), named with the field at fault.
   Camera cam = default_camera();
@@ -181,6 +233,18 @@ gridleap::cli::Register reg("render", 30, [](CLI::App& app, gridleap::cli::Runne
   sub->add_option("--pixel-error", a->pixel_error, "level-of-detail error bound, pixels")
       ->capture_default_str();
   sub->add_flag("--shading", a->shading, "Blinn-Phong head-light shading");
+  sub->add_option("--mode", a->mode, "compositing: dvr, mip, minip or iso")
+      ->check(CLI::IsMember({"dvr", "mip", "minip", "iso"}))
+      ->capture_default_str();
+  sub->add_option("--iso", a->iso, "isosurface value of --mode iso, data units");
+  sub->add_option("--clip", a->clip, "clip plane NX,NY,NZ,D (world; keeps n.p <= D); repeat for up to 6")
+      ->allow_extra_args(false);
+  sub->add_option("--crop", a->crop, "crop box U0X,U0Y,U0Z,U1X,U1Y,U1Z in texture coordinates");
+  sub->add_flag("--jitter", a->jitter, "shift each pixel's samples by a hash of the pixel (no wood grain)");
+  sub->add_option("--slice-origin", a->slice_origin, "slice instead of rays: the plane's centre X,Y,Z (world)");
+  sub->add_option("--slice-right", a->slice_right, "slice: unit vector along the image's rows (default 1,0,0)");
+  sub->add_option("--slice-up", a->slice_up, "slice: unit vector up the image, orthogonal to right (default 0,1,0)");
+  sub->add_option("--slice-width", a->slice_width, "slice: world width of the image (gives a slice)");
   sub->add_option("--preview", a->preview,
                   "first pass at 1/N of the size: a fast coarse picture whose requests page in the bricks; 0: none")
       ->capture_default_str();

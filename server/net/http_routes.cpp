@@ -8,6 +8,7 @@
 
 #include "core/error.h"
 #include "net/shared_state.h"
+#include "render/render_params.h"
 
 namespace gridleap::net {
 
@@ -139,20 +140,17 @@ Response dataset(SharedState& sh, const Request& req, std::string rest, const st
 RenderRequest parse_render_request(const nlohmann::json& body) {
   RenderRequest rr;
   rr.dataset = body["dataset"];
-  if (body.contains("camera")) rr.camera = camera_from_json(body["camera"], "camera");
-  if (body.contains("tf")) rr.tf = tf_from_json(body["tf"], "tf");
-  rr.params.width = body.value("width", 512);
-  rr.params.height = body.value("height", 512);
-  rr.params.full_res = body.value("full_res", false);
-  rr.params.shading = body.value("shading", false);
-  rr.params.step = body.value("step", rr.params.step);
-  rr.params.ert = body.value("ert", rr.params.ert);
-  rr.params.pixel_error = body.value("pixel_error", rr.params.pixel_error);
-  rr.params.max_passes = body.value("max_passes", rr.params.max_passes);
+  RenderSpec spec;
+  spec.camera = rr.camera;
+  spec.tf = rr.tf;
+  spec.frame = rr.params;
+  apply_render_json(body, spec);
+  rr.camera = *spec.camera;
+  rr.tf = *spec.tf;
+  rr.params = spec.frame;
+  if (spec.background) std::copy(spec.background->begin(), spec.background->end(), rr.background);
   rr.format = parse_image_format(body.value("format", std::string("png")));
   rr.quality = body.value("quality", 90);
-  if (body.contains("background"))
-    for (int i = 0; i < 3; ++i) rr.background[i] = body["background"][i].get<float>();
   return rr;
 }
 

@@ -119,6 +119,7 @@ void RenderService::begin(Stream& j, bool moving) {
   p.width = std::max(1, int(std::lround(s.width * scale)));
   p.height = std::max(1, int(std::lround(s.height * scale)));
   p.shading = s.options.shading;
+  p.modes = s.options.modes;
   p.max_passes = moving ? s.options.moving_passes : s.options.max_passes;
   if (j.cold && s.options.preview > 1) {
     // The preview comes on top of the frame's passes: a moving frame still gets its own.

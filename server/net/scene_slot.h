@@ -32,6 +32,7 @@ struct StreamOptions {
   // pass at 1/preview of the width and height, whose requests page in the bricks for a fraction
   // of the rays; later frames, whose bricks are mostly resident, do not. 0 or 1: never.
   int preview = kColdPreview;
+  ModeParams modes;  // mode, iso, clip, crop, jitter, slice (render/render_params.h)
 };
 
 struct StreamScene {

@@ -9,6 +9,7 @@
 #include "net/protocol.h"
 #include "net/scene_slot.h"
 #include "net/shared_state.h"
+#include "render/render_params.h"
 
 namespace gridleap::net {
 
@@ -241,6 +242,11 @@ void WebsocketSession::on_options(const nlohmann::json& j, uint32_t input) {
   o.moving_passes = j.value("moving_passes", o.moving_passes);
   o.settle_ms = j.value("settle_ms", o.settle_ms);
   o.preview = j.value("preview", o.preview);
+  try {
+    apply_mode_json(j, o.modes, "options");
+  } catch (const UsageError& e) {
+    return send_error("bad_options", e.what(), false);
+  }
   slot_->set_options(o, input);
 }
 

@@ -17,7 +17,15 @@ class Classify {
  public:
   // tf over the value range [range[0], range[1]] (the TF's effective range).
   void set(const TransferFunction& tf, std::array<double, 2> range);
+  // What "visible" means in the frame's mode (rendering model section 8): for emission-absorption
+  // non-zero opacity; for iso a range that holds the iso value (data units); for MIP, MinIP and
+  // slices everything (they leap cells by their extremes instead, see extremes()).
+  enum class Rule { Opacity, Iso, All };
+  void set_rule(Rule r, double iso = 0);
   bool visible(double vmin, double vmax) const;
+  Rule rule() const { return rule_; }
+  // s of model section 3, clamped to [0, 1].
+  double normalised(double v) const;
   bool empty(double vmin, double vmax) const { return !visible(vmin, vmax); }
   const TransferFunction& tf() const { return tf_; }
 
@@ -25,6 +33,8 @@ class Classify {
   double norm(double v) const { return hi_ > lo_ ? (v - lo_) / (hi_ - lo_) : 0.0; }
   TransferFunction tf_;
   double lo_ = 0, hi_ = 1;
+  Rule rule_ = Rule::Opacity;
+  double iso_ = 0;
   std::vector<uint32_t> nonzero_;  // [i]: entries before i with non-zero opacity (TF_ENTRIES + 1)
 };
 

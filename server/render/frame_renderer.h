@@ -4,6 +4,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -27,6 +28,37 @@ const char* pool_layout_name(PoolLayout l);
 // "auto", "buffer", "atlas"; UsageError naming `what` otherwise.
 PoolLayout parse_pool_layout(const std::string& s, const std::string& what);
 
+// How samples become a pixel (rendering model section 8).
+enum class Mode { Dvr, Mip, Minip, Iso };
+const char* mode_name(Mode m);
+
+// A clip plane (model section 9): world points p with normal . p <= offset are kept.
+struct ClipPlane {
+  glm::dvec3 normal{0, 0, 1};
+  double offset = 0;
+  bool operator==(const ClipPlane&) const = default;
+};
+inline constexpr int kMaxClipPlanes = 6;
+
+// A slice (model section 11): the plane through origin spanned by the orthonormal right and up,
+// width world units across the image.
+struct SlicePlane {
+  glm::dvec3 origin{0, 0, 0}, right{1, 0, 0}, up{0, 1, 0};
+  double width = 1;
+  bool operator==(const SlicePlane&) const = default;
+};
+
+// What the modes of sections 8-11 add to a frame; the defaults leave a frame as section 5 draws it.
+struct ModeParams {
+  Mode mode = Mode::Dvr;
+  std::optional<double> iso;  // data units; required by mode iso
+  std::vector<ClipPlane> clip;
+  std::optional<std::array<double, 6>> crop;  // u0x, u0y, u0z, u1x, u1y, u1z (texture coordinates)
+  bool jitter = false;
+  std::optional<SlicePlane> slice;  // a slice instead of the camera's rays
+  bool operator==(const ModeParams&) const = default;
+};
+
 // Per-frame parameters (may change between frames of one renderer).
 struct FrameParams {
   int width = 512, height = 512;
@@ -42,6 +74,7 @@ struct FrameParams {
   // (nearest) to the frame: a first, coarse picture in a fraction of a full pass, whose ray
   // requests start the paging. The passes after it are full size and start their rays afresh.
   int preview = 0;
+  ModeParams modes;
 };
 
 // The preview factor of a cold frame (every brick missing) where the caller starts one: the

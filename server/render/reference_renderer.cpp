@@ -14,6 +14,7 @@
 #include "core/error.h"
 #include "core/thread_pool.h"
 #include "core/volume.h"
+#include "render/render_params.h"
 
 namespace gridleap {
 namespace {
@@ -213,22 +214,23 @@ std::array<double, N - 1> piecewise(const std::vector<std::array<double, N>>& pt
   return out;
 }
 
-void validate_params(const FrameParams& p) {
-  if (p.width < 1 || p.height < 1 || p.width > 16384 || p.height > 16384)
-    throw UsageError("size: width and height must be in 1..16384");
-  if (!std::isfinite(p.step) || p.step <= 0) throw UsageError("step: must be a positive number");
-  if (!std::isfinite(p.ert) || p.ert <= 0 || p.ert > 1)
-    throw UsageError("ert: must be in (0, 1]");
-  if (!std::isfinite(p.pixel_error) || p.pixel_error <= 0)
-    throw UsageError("pixel_error: must be a positive number");
-  if (p.max_passes < 1) throw UsageError("max_passes: must be at least 1");
-}
-
 void validate_tf(const TransferFunction& tf) {
   if (tf.colors.empty()) throw UsageError("tf.colors: needs at least one point");
   if (tf.opacity.empty()) throw UsageError("tf.opacity: needs at least one point");
   if (tf.range && !((*tf.range)[1] > (*tf.range)[0]))
     throw UsageError("tf.range: hi must be greater than lo");
+}
+
+// Model section 9: whether world point p (texture coordinate u) survives the clip planes and crop.
+bool kept(const ModeParams& m, const glm::dvec3& p, const glm::dvec3& u) {
+  for (const auto& c : m.clip)
+    if (glm::dot(c.normal, p) > c.offset) return false;
+  if (m.crop) {
+    const auto& b = *m.crop;
+    for (int a = 0; a < 3; ++a)
+      if (u[a] < b[a] || u[a] > b[a + 3]) return false;
+  }
+  return true;
 }
 
 class ReferenceRenderer final : public FrameRenderer {
@@ -247,7 +249,7 @@ class ReferenceRenderer final : public FrameRenderer {
 
   void begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) override {
     validate_camera(cam);
-    validate_params(p);
+    validate_frame_params(p);
     validate_tf(tf);
     cam_ = cam;
     tf_ = tf;
@@ -292,7 +294,8 @@ class ReferenceRenderer final : public FrameRenderer {
     pool_.parallel_for(size_t(H), [&](size_t row) {
       Sampler sm(*cache_, src_->info().dims);
       uint64_t n = 0;
-      for (int px = 0; px < W; ++px) n += trace(sm, fr, px, int(row));
+      for (int px = 0; px < W; ++px)
+        n += params_.modes.slice ? trace_slice(sm, px, int(row)) : trace(sm, fr, px, int(row));
       samples += n;
     });
     CacheStats cs1 = src_->cache_stats();
@@ -309,6 +312,29 @@ class ReferenceRenderer final : public FrameRenderer {
     st->decompress_ms = cs1.decompress_ms - cs0.decompress_ms;
     st->raycast_ms = st->total_ms = ms_since(t_start);
     done_ = true;
+  }
+
+  // One pixel of a slice, model section 11: the TF colour of the value at the pixel's point,
+  // opaque; nothing outside the box or where clipped. Returns the number of samples taken.
+  uint64_t trace_slice(Sampler& sm, int px, int py) {
+    const int W = params_.width, H = params_.height;
+    const SlicePlane& sl = *params_.modes.slice;
+    double x = (2.0 * (px + 0.5) / W - 1.0) * sl.width / 2.0;
+    double y = (1.0 - 2.0 * (py + 0.5) / H) * (sl.width * H / W) / 2.0;
+    glm::dvec3 p = sl.origin + x * sl.right + y * sl.up;
+    glm::dvec3 u = (p + geo_.half) / (2.0 * geo_.half);
+    for (int a = 0; a < 3; ++a)
+      if (u[a] < 0 || u[a] > 1) return 0;
+    if (!kept(params_.modes, p, u)) return 0;
+    const auto& dims = src_->info().dims;
+    glm::dvec3 c = u * glm::dvec3(double(dims[0]), double(dims[1]), double(dims[2])) - 0.5;
+    auto rgb = piecewise(tf_.colors, normalise(sm.value(sm.bind(c))));
+    size_t idx = size_t(py) * W + px;
+    class_[idx] = 3.0f;
+    float* out = image_.px(px, py);
+    for (int ch = 0; ch < 3; ++ch) out[ch] = float(rgb[ch]);
+    out[3] = 1.0f;
+    return 1;
   }
 
   // One ray, model sections 4 and 5. Returns the number of samples taken.
@@ -345,46 +371,91 @@ class ReferenceRenderer final : public FrameRenderer {
     double C[3] = {0, 0, 0}, A = 0;
     float depth = std::numeric_limits<float>::infinity();
     bool dense = false, saturated = false;
-    uint64_t k = 0;
+    const ModeParams& md = params_.modes;
+    const bool cut = !md.clip.empty() || md.crop.has_value();
+    const double jit = md.jitter ? pixel_jitter(uint32_t(px) + uint32_t(W) * uint32_t(py)) : 0.5;
+    // The shaded colour of a sample at clamped voxel coordinates cc (model section 5).
+    auto shade = [&](std::array<double, 3> rgb, const glm::dvec3& cc) {
+      glm::dvec3 g;
+      for (int ax = 0; ax < 3; ++ax) {
+        glm::dvec3 e(0.0);
+        e[ax] = 1.0;
+        g[ax] = (sm.value(cc + e) - sm.value(cc - e)) / 2.0;
+      }
+      double gl = glm::length(g);
+      if (gl >= grad_eps && gl > 0) {
+        // The normal is the world-space gradient's: anisotropic voxels tilt it.
+        glm::dvec3 gw = g * to_world;
+        glm::dvec3 nn = -gw / glm::length(gw);
+        double ndl = std::abs(glm::dot(nn, l));  // h = l, so n.h = n.l
+        double diffuse = 0.3 + 0.7 * ndl, spec = 0.2 * std::pow(ndl, 20.0);
+        for (int ch = 0; ch < 3; ++ch) rgb[ch] = rgb[ch] * diffuse + spec;
+      }
+      return rgb;
+    };
+    // MIP / MinIP: the extreme s so far; iso: the previous kept sample's value and t.
+    double m = 0, v_prev = 0, t_prev = 0;
+    bool have_m = false, have_prev = false;
+    uint64_t k = 0, taken = 0;
     for (;; ++k) {
-      double t = t0 + (double(k) + 0.5) * delta_step;
+      double t = t0 + (double(k) + jit) * delta_step;
       if (!(t < t1)) break;
       // c = u·n − 0.5 with u = (o + t·d + h)/(2h), as one affine function of t.
       glm::dvec3 c = c_at0 + t * c_per_t;
+      if (cut && !kept(md, o + t * d, (c + 0.5) / n)) {
+        have_prev = false;  // a cut-away sample adds nothing and pairs with nothing
+        continue;
+      }
+      ++taken;
       glm::dvec3 cc = sm.bind(c);
-      double s = normalise(sm.value(cc));
+      double v = sm.value(cc);
+      double s = normalise(v);
+      if (md.mode == Mode::Mip || md.mode == Mode::Minip) {
+        if (!have_m || (md.mode == Mode::Mip ? s > m : s < m)) m = s;
+        have_m = dense = true;
+        continue;
+      }
+      if (md.mode == Mode::Iso) {
+        const double iso = *md.iso;
+        bool hit = have_prev && (v_prev - iso) * (v - iso) <= 0 && v_prev != v;
+        if (!hit) {
+          have_prev = true;
+          v_prev = v;
+          t_prev = t;
+          continue;
+        }
+        // Model section 8: the crossing between the two samples, shaded on level 0.
+        double ts = t_prev + (t - t_prev) * (iso - v_prev) / (v - v_prev);
+        glm::dvec3 cs = sm.bind(c_at0 + ts * c_per_t);
+        auto rgb = shade(piecewise(tf_.colors, normalise(iso)), cs);
+        for (int ch = 0; ch < 3; ++ch) C[ch] = rgb[ch];
+        A = 1;
+        depth = float(ts);
+        dense = saturated = true;
+        break;
+      }
       double a = piecewise(tf_.opacity, s)[0];
       if (a <= 0) continue;
       dense = true;
       double alpha = a >= 1 ? 1.0 : 1.0 - std::pow(1.0 - a, rel);
       auto rgb = piecewise(tf_.colors, s);
-      if (params_.shading) {
-        glm::dvec3 g;
-        for (int ax = 0; ax < 3; ++ax) {
-          glm::dvec3 e(0.0);
-          e[ax] = 1.0;
-          g[ax] = (sm.value(cc + e) - sm.value(cc - e)) / 2.0;
-        }
-        double gl = glm::length(g);
-        if (gl >= grad_eps && gl > 0) {
-          // The normal is the world-space gradient's: anisotropic voxels tilt it.
-          glm::dvec3 gw = g * to_world;
-          glm::dvec3 nn = -gw / glm::length(gw);
-          double ndl = std::abs(glm::dot(nn, l));  // h = l, so n.h = n.l
-          double diffuse = 0.3 + 0.7 * ndl, spec = 0.2 * std::pow(ndl, 20.0);
-          for (int ch = 0; ch < 3; ++ch) rgb[ch] = rgb[ch] * diffuse + spec;
-        }
-      }
+      if (params_.shading) rgb = shade(rgb, cc);
       double w = (1.0 - A) * alpha;
       for (int ch = 0; ch < 3; ++ch) C[ch] += w * rgb[ch];
       A += w;
       if (A >= 0.5 && std::isinf(depth)) depth = float(t);
       if (A >= params_.ert) {
         saturated = true;
-        ++k;
         break;
       }
     }
+    if (have_m) {
+      // Model section 8: opacity of the extreme without the step correction.
+      A = piecewise(tf_.opacity, m)[0];
+      auto rgb = piecewise(tf_.colors, m);
+      for (int ch = 0; ch < 3; ++ch) C[ch] = A * rgb[ch];
+    }
+    k = taken;
     size_t idx = size_t(py) * W + px;
     depth_[idx] = depth;
     class_[idx] = k == 0 ? 0.0f : saturated ? 2.0f : dense ? 3.0f : 1.0f;

@@ -6,10 +6,42 @@
 
 namespace gridleap::vkr {
 
+// What classification depends on besides the TF: the mode's rule (and for MIP and MinIP the
+// meaning of the cell bits).
+std::string VulkanRenderer::classify_key(const ModeParams& m) {
+  if (m.slice) return "|all";
+  switch (m.mode) {
+    case Mode::Iso: {
+      char buf[40];
+      std::snprintf(buf, sizeof buf, "|iso %.17g", m.iso.value_or(0));
+      return buf;
+    }
+    case Mode::Mip: return "|mip";
+    case Mode::Minip: return "|minip";
+    default: return "";
+  }
+}
+
+// MIP and MinIP: each cell's largest (smallest) normalised value, rounded up (down) to
+// CELL_RADIUS_MAX steps, so that the shader leaps a cell that cannot change a ray's extreme.
+void VulkanRenderer::write_cell_extremes(uint32_t slot, uint32_t* w) {
+  const uint16_t* q = pool_->cells_q(slot);
+  double step = q_scale_ > 0 ? 1.0 / q_scale_ : 0.0;
+  const bool mip = cls_mode_ == Mode::Mip;
+  const double top = double(gpu::CELL_RADIUS_MAX);
+  constexpr size_t per_word = 32 / gpu::CELL_BITS;
+  for (size_t c = 0; c < ncells_; ++c) {
+    double s = cls_.normalised(q_min_ + q[2 * c + (mip ? 1 : 0)] * step) * top;
+    double e = mip ? std::ceil(s + 1e-3) : std::floor(s - 1e-3);
+    w[c / per_word] |= uint32_t(std::clamp(e, 0.0, top)) << (gpu::CELL_BITS * (c % per_word));
+  }
+}
+
 void VulkanRenderer::write_cell_bits(uint32_t slot) {
   uint32_t* w = cells_.as<uint32_t>() + size_t(slot) * cwords_;
   std::fill(w, w + cwords_, 0u);
   if (!have_tf_) return;  // radius 0: every cell visible
+  if (cls_mode_ == Mode::Mip || cls_mode_ == Mode::Minip) return write_cell_extremes(slot, w);
   const uint16_t* q = pool_->cells_q(slot);
   double step = q_scale_ > 0 ? 1.0 / q_scale_ : 0.0;
   std::vector<uint8_t> vis(ncells_);
@@ -32,6 +64,12 @@ void VulkanRenderer::stop_classifier() {
 void VulkanRenderer::reclassify(const TransferFunction& tf) {
   stop_classifier();
   cls_.set(tf, tf.effective_range(info_.value_range));
+  const ModeParams& md = p_.modes;
+  cls_mode_ = md.slice ? Mode::Dvr : md.mode;
+  cls_.set_rule(md.slice || md.mode == Mode::Mip || md.mode == Mode::Minip ? Classify::Rule::All
+                : md.mode == Mode::Iso                                   ? Classify::Rule::Iso
+                                                                         : Classify::Rule::Opacity,
+                md.iso.value_or(0));
   have_tf_ = true;
 
   // Bricks in the pool and those read before are classified here from their known ranges

@@ -6,10 +6,34 @@
 
 namespace gridleap::vkr {
 
+// The modes of rendering model sections 8-11 as frame flags (a slice is orthographic).
+uint32_t VulkanRenderer::mode_flags() const {
+  const ModeParams& md = p_.modes;
+  uint32_t mode = md.slice                   ? gpu::MODE_SLICE
+                  : md.mode == Mode::Mip     ? gpu::MODE_MIP
+                  : md.mode == Mode::Minip   ? gpu::MODE_MINIP
+                  : md.mode == Mode::Iso     ? gpu::MODE_ISO
+                                             : gpu::MODE_DVR;
+  uint32_t flags = mode << gpu::FRAME_MODE_SHIFT;
+  if (!md.clip.empty() || md.crop) flags |= gpu::FRAME_CUT;
+  if (md.jitter && !md.slice) flags |= gpu::FRAME_JITTER;
+  if (md.slice) flags |= gpu::FRAME_ORTHO;
+  return flags;
+}
+
+bool VulkanRenderer::orthographic() const {
+  return cam_.projection == Projection::Orthographic || p_.modes.slice.has_value();
+}
+
+double VulkanRenderer::view_height() const {
+  return p_.modes.slice ? p_.modes.slice->width * p_.height / p_.width : cam_.height;
+}
+
 uint32_t VulkanRenderer::frame_flags() const {
-  uint32_t flags = 0;
+  uint32_t flags = mode_flags();
   if (cam_.projection == Projection::Orthographic) flags |= gpu::FRAME_ORTHO;
-  if (p_.shading) flags |= gpu::FRAME_SHADING;
+  // Only emission-absorption has a shading switch (iso always shades, the others never do).
+  if (p_.shading && p_.modes.mode == Mode::Dvr && !p_.modes.slice) flags |= gpu::FRAME_SHADING;
   if (p_.full_res) flags |= gpu::FRAME_FULL_RES;
   if (p_.strategy == Strategy::Greedy) flags |= gpu::FRAME_GREEDY;
   if (p_.debug == DebugView::Classification) flags |= gpu::FRAME_DEBUG_CLASS;
@@ -22,8 +46,7 @@ uint32_t VulkanRenderer::frame_flags() const {
 
 double VulkanRenderer::lod_param() const {
   VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
-  if (cam_.projection == Projection::Orthographic)
-    return std::floor(std::log2(cam_.height * p_.pixel_error / (p_.height * geo.delta)));
+  if (orthographic()) return std::floor(std::log2(view_height() * p_.pixel_error / (p_.height * geo.delta)));
   return 2.0 * std::tan(cam_.fov_y * M_PI / 360.0) * p_.pixel_error / p_.height / geo.delta;
 }
 
@@ -58,7 +81,35 @@ void VulkanRenderer::write_uniforms(int rw, int rh) {
     u.levels[L].dims = {int32_t(l.dims[0]), int32_t(l.dims[1]), int32_t(l.dims[2]), 0};
     u.levels[L].grid = {int32_t(l.grid[0]), int32_t(l.grid[1]), int32_t(l.grid[2]), int32_t(l.offset)};
   }
-  std::memcpy(uniforms_.mapped(), &u, sizeof(u));
+  gpu::ModeFrame mf{};
+  mf.fr = u;
+  write_mode_uniforms(mf);
+  std::memcpy(uniforms_.mapped(), &mf, sizeof(mf));
+}
+
+void VulkanRenderer::write_mode_uniforms(gpu::ModeFrame& mf) const {
+  const ModeParams& md = p_.modes;
+  if (md.slice) {
+    // The slice as an orthographic view of height width * H / W looking along up x right.
+    const SlicePlane& sl = *md.slice;
+    glm::dvec3 f = glm::normalize(glm::cross(sl.up, sl.right));
+    mf.fr.eye = {float(sl.origin.x), float(sl.origin.y), float(sl.origin.z), 0};
+    mf.fr.fwd = {float(f.x), float(f.y), float(f.z), mf.fr.fwd.w};
+    mf.fr.right = {float(sl.right.x), float(sl.right.y), float(sl.right.z), mf.fr.right.w};
+    mf.fr.up = {float(sl.up.x), float(sl.up.y), float(sl.up.z), float(view_height())};
+  }
+  mf.md.iso = {float(vf_.scale != 0 ? (md.iso.value_or(0) - vf_.offset) / vf_.scale : 0.0), 0, 0, 0};
+  std::array<double, 6> crop = md.crop.value_or(std::array<double, 6>{-1e30, -1e30, -1e30, 1e30, 1e30, 1e30});
+  mf.md.crop_lo = {float(crop[0]), float(crop[1]), float(crop[2]), 0};
+  mf.md.crop_hi = {float(crop[3]), float(crop[4]), float(crop[5]), 0};
+  for (uint32_t i = 0; i < gpu::MAX_CLIP_PLANES; ++i) {
+    if (i < md.clip.size()) {
+      const auto& c = md.clip[i];
+      mf.md.clip[i] = {float(c.normal.x), float(c.normal.y), float(c.normal.z), float(c.offset)};
+    } else {
+      mf.md.clip[i] = {0, 0, 0, 3e38f};
+    }
+  }
 }
 
 // Before a frame's first pass (and its preview's): from the page table and cell bits the pass
@@ -69,7 +120,8 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
   TileBounds tb(rc, int(gpu::RAY_TILE));
   VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
   const double inf = std::numeric_limits<double>::infinity();
-  if (!ray_bounds_) {
+  // A slice's rays are not the camera's.
+  if (!ray_bounds_ || p_.modes.slice) {
     tb.add_all(-inf, inf);
   } else {
     VisibleScene sc;
@@ -83,7 +135,7 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
     double lp = lod_param();
     if (p_.full_res) {
       sc.level_t[0] = {0.0, inf};
-    } else if (cam_.projection == Projection::Orthographic) {
+    } else if (orthographic()) {
       sc.level_t[size_t(std::clamp(lp, 0.0, double(nl - 1)))] = {0.0, inf};
     } else {
       for (int L = 0; L < nl; ++L) {
@@ -93,7 +145,10 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
       }
     }
     const uint32_t* cw = cells_.as<uint32_t>();
+    bool extremes = p_.modes.mode == Mode::Mip || p_.modes.mode == Mode::Minip;
     sc.cells = [&](uint32_t slot, std::vector<uint8_t>& vis) {
+      // MIP and MinIP cells hold extremes, not radii: every cell may change a ray's extreme.
+      if (extremes) return std::fill(vis.begin(), vis.end(), uint8_t(1));
       constexpr size_t per_word = 32 / gpu::CELL_BITS;
       const uint32_t* w = cw + size_t(slot) * cwords_;
       for (size_t c = 0; c < ncells_; ++c)
@@ -104,7 +159,11 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
     add_visible(tb, sc);
   }
   // A step to spare either side for the float arithmetic of the shader's sample positions.
-  std::vector<float> r = tb.ranges(p_.step * geo.delta);
+  // Mode iso pairs a sample with the one before it, which may lie a coarse step outside the
+  // boxes: two steps of the coarsest level sampled to spare.
+  double pad = p_.step * geo.delta;
+  if (p_.modes.mode == Mode::Iso) pad *= 2.0 * std::ldexp(1.0, p_.full_res ? 0 : layout_.levels() - 1);
+  std::vector<float> r = tb.ranges(pad);
   std::memcpy(tile_range_.mapped(), r.data(), r.size() * sizeof(float));
   // Tiles whose rays meet something first, the others after: each part gets its dispatch.
   uint32_t* list = tile_list_.as<uint32_t>();

@@ -4,6 +4,7 @@
 #pragma GCC diagnostic ignored "-Wmissing-field-initializers"
 
 #include "render/vulkan_renderer_impl.h"
+#include "render/render_params.h"
 
 namespace gridleap {
 namespace vkr {
@@ -76,7 +77,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
 
   const VkBufferUsageFlags storage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT |
                                      VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
-  uniforms_ = vk::Buffer(ctx_, sizeof(gpu::FrameUniforms), VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
+  uniforms_ = vk::Buffer(ctx_, sizeof(gpu::ModeFrame), VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
   pages_ = vk::Buffer(ctx_, pt_bytes, storage, true);
   std::memset(pages_.mapped(), 0, pt_bytes);
   hash_ = vk::Buffer(ctx_, uint64_t(cfg.hash_size) * 8, storage, true);
@@ -197,17 +198,11 @@ void VulkanRenderer::update_descriptors() {
 
 void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) {
   validate_camera(cam);
-  if (p.width < 1 || p.height < 1 || p.width > 16384 || p.height > 16384)
-    throw UsageError("--size " + std::to_string(p.width) + "x" + std::to_string(p.height) + ": out of range");
-  if (!(p.step > 0) || !std::isfinite(p.step)) throw UsageError("--step: must be a positive number");
-  if (!(p.ert > 0 && p.ert <= 1)) throw UsageError("--ert: must be in (0, 1]");
-  if (!(p.pixel_error > 0) || !std::isfinite(p.pixel_error)) throw UsageError("--pixel-error: must be positive");
-  if (p.max_passes < 1) throw UsageError("--max-passes: must be at least 1");
-  if (p.preview < 0 || p.preview > 64) throw UsageError("--preview " + std::to_string(p.preview) + ": must be 0 to 64");
+  validate_frame_params(p);
   resize_outputs(p.width, p.height);
   cam_ = cam;
   p_ = p;
-  std::string key = tf_digest(tf);
+  std::string key = tf_digest(tf) + classify_key(p.modes);
   if (!have_tf_ || key != tf_key_) {
     reclassify(tf);
     tf_key_ = key;
@@ -222,7 +217,9 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
     uint32_t rgb = 0;
     for (int c = 0; c < 3; ++c)
       rgb |= uint32_t(std::lround(std::clamp(double(e[c]), 0.0, 1.0) * rgb_max)) << (c * gpu::TF_RGB_BITS);
-    float a = float(1.0 - std::pow(1.0 - std::min(double(e[3]), 1.0), p.step));
+    // The other modes read opacity as the TF gives it (section 8).
+    double expo = p.modes.mode == Mode::Dvr && !p.modes.slice ? p.step : 1.0;
+    float a = float(1.0 - std::pow(1.0 - std::min(double(e[3]), 1.0), expo));
     uint32_t abits;
     std::memcpy(&abits, &a, 4);
     entry[4 * i] = rgb;

@@ -80,7 +80,9 @@ class VulkanRenderer final : public FrameRenderer {
   void sync_pool();
   // Points page-table entry i at slot s (or marks it empty under the TF).
   void map_slot(uint32_t s, uint32_t i);
-  void reclassify(const TransferFunction& tf);
+  void reclassify(const TransferFunction& tf);  // under p_'s mode
+  static std::string classify_key(const ModeParams& m);
+  void write_cell_extremes(uint32_t slot, uint32_t* w);
   void write_cell_bits(uint32_t slot);
   void stop_classifier();
   void apply_classifier_results();
@@ -92,6 +94,12 @@ class VulkanRenderer final : public FrameRenderer {
   // FrameUniforms.params.z: the LOD factor f / s0 (perspective) or the level (orthographic).
   double lod_param() const;
   uint32_t frame_flags() const;
+  // Rendering model sections 8-11 (vulkan_frame_setup.cpp): the mode's frame flags, whether the
+  // view is orthographic (a slice is), its world height, and the ModeUniforms.
+  uint32_t mode_flags() const;
+  bool orthographic() const;
+  double view_height() const;
+  void write_mode_uniforms(gpu::ModeFrame& mf) const;
   vk::PipelineKey pipeline_key(uint32_t flags) const;
   void record_raycast(uint32_t flags, int rw, int rh);
   uint32_t* pages() const { return pages_.as<uint32_t>(); }
@@ -135,6 +143,7 @@ class VulkanRenderer final : public FrameRenderer {
   Camera cam_;
   FrameParams p_;
   Classify cls_;
+  Mode cls_mode_ = Mode::Dvr;  // the mode cls_ and the cell bits were made for (slices: Dvr, bits all 0)
   bool have_tf_ = false;
   std::string tf_key_;
   bool frame_started_ = false;

@@ -181,3 +181,28 @@ TEST(BatchJob, NumbersBeyondDoubleAreAUsageErrorNamingTheFile) {
   }
   std::filesystem::remove(path);
 }
+
+// The modes (rendering model sections 8-11) go through the one parser of render parameters:
+// they land in the frame parameters, and their errors name the job's field.
+TEST(BatchJob, ModesInOptions) {
+  json j = base_job();
+  j["options"]["mode"] = "iso";
+  j["options"]["iso"] = 0.25;
+  j["options"]["jitter"] = true;
+  j["options"]["clip"] = {{{"normal", {0, 0, 1}}, {"offset", 0.1}}};
+  j["options"]["crop"] = {0, 0, 0, 1, 1, 0.5};
+  Job job = parse_job(j, "job.json", "");
+  EXPECT_EQ(job.params.modes.mode, gridleap::Mode::Iso);
+  EXPECT_EQ(*job.params.modes.iso, 0.25);
+  EXPECT_TRUE(job.params.modes.jitter);
+  ASSERT_EQ(job.params.modes.clip.size(), 1u);
+  EXPECT_EQ((*job.params.modes.crop)[5], 0.5);
+  j["options"]["clip"] = {{{"normal", {0, 0, 0}}}};
+  EXPECT_NE(error_of(j).find("options.clip[0].normal: must not be zero"), std::string::npos) << error_of(j);
+  j["options"].erase("clip");
+  j["options"]["crop"] = {0.5, 0, 0, 0.4, 1, 1};
+  EXPECT_NE(error_of(j).find("options.crop: u0x"), std::string::npos) << error_of(j);
+  j["options"].erase("crop");
+  j["options"]["iso"] = "x";
+  EXPECT_NE(error_of(j).find("iso"), std::string::npos) << error_of(j);
+}

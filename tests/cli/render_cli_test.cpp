@@ -140,6 +140,37 @@ TEST_F(RenderCli, UsageErrorsExitTwo) {
   EXPECT_FALSE(fs::exists(out));
 }
 
+// The mode flags reach the renderer (a MIP, an iso surface and a slice each make their own
+// picture), and bad values are one line naming the render parameter, exit 2.
+TEST_F(RenderCli, ModesAndSlicesAndTheirErrors) {
+  std::vector<std::vector<uint8_t>> pics;
+  for (std::string flags : {"", "--mode mip", "--mode iso --iso 0.4 --jitter", "--mode mip --clip=-1,0,0,0 --crop 0,0,0,1,1,0.6",
+                            "--slice-origin 0,0,0 --slice-width 1"}) {
+    fs::path out = dir / ("m" + std::to_string(pics.size()) + ".png");
+    Result r = run(base() + "--full-res -o " + out.string() + " " + flags);
+    ASSERT_EQ(r.rc, 0) << flags << ": " << r.out;
+    pics.push_back(slurp(out));
+    for (size_t i = 0; i + 1 < pics.size(); ++i) EXPECT_NE(pics[i], pics.back()) << flags;
+  }
+  fs::path out = dir / "bad.png";
+  auto fails = [&](const std::string& flags, const std::string& needle) {
+    Result r = run(base() + "-o " + out.string() + " " + flags);
+    EXPECT_EQ(r.rc, 2) << flags << ": " << r.out;
+    EXPECT_NE(r.out.find(needle), std::string::npos) << flags << ": " << r.out;
+    EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
+  };
+  fails("--mode iso --iso abc", "iso: not a number");
+  fails("--mode iso", "iso: required by mode iso");
+  fails("--clip 0,0,0,1", "clip[0].normal: must not be zero");
+  std::string seven;
+  for (int i = 0; i < 7; ++i) seven += " --clip 1,0,0,0.5";
+  fails(seven, "clip: 7 planes, at most 6");
+  fails("--crop 0.5,0,0,0.4,1,1", "crop: u0x");
+  fails("--slice-origin 0,0,0 --slice-up 1,1,0 --slice-width 1", "slice: right and up must be orthonormal");
+  fails("--step 0", "step: must be a positive number");
+  EXPECT_FALSE(fs::exists(out));
+}
+
 // `bench paper --datasets/--render-bricks` narrow Table 1 to the rows asked for (how a long
 // full-size run is split across processes).
 TEST_F(RenderCli, BenchPaperTable1TakesDatasetsAndBricks) {

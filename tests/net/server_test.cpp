@@ -24,20 +24,25 @@ namespace {
 
 // What the reference renderer makes of a scene, as 8-bit RGB over black.
 std::vector<uint8_t> reference_rgb(const std::string& spec, const Camera& cam, const TransferFunction& tf,
-                                   int w, int h, bool shading = false) {
+                                   const FrameParams& p) {
   RendererConfig cfg;
   cfg.engine = Engine::Reference;
   cfg.threads = 2;
   cfg.pool_mb = 64;
   auto r = make_renderer(open_source(spec, 64u << 20), cfg);
-  FrameParams p;
-  p.width = w;
-  p.height = h;
-  p.shading = shading;
   FrameStats st = render_frame(*r, cam, tf, p);
   EXPECT_TRUE(st.converged);
   const float bg[3] = {0, 0, 0};
   return to_rgb8(r->image(), bg);
+}
+
+std::vector<uint8_t> reference_rgb(const std::string& spec, const Camera& cam, const TransferFunction& tf,
+                                   int w, int h, bool shading = false) {
+  FrameParams p;
+  p.width = w;
+  p.height = h;
+  p.shading = shading;
+  return reference_rgb(spec, cam, tf, p);
 }
 
 std::vector<uint8_t> decode_rgb(const Message& m, int* w, int* h) {
@@ -208,6 +213,46 @@ TEST_F(ServerTest, RenderRejectsBadRequestsWithReasons) {
   auto g = http_get(port_, "/api/v1/render");
   EXPECT_EQ(g.status, 405);
   EXPECT_EQ(http_get(port_, "/livez").status, 200);  // and the server carries on
+}
+
+// Rendering model sections 8-11 over a real socket: each bad mode field is a 400 naming it, and
+// a good request renders what the reference renderer makes of the same parameters.
+TEST_F(ServerTest, RenderModesAndTheirBadInput) {
+  auto expect = [&](const std::string& fields, const std::string& needle) {
+    std::string body = R"({"dataset": "marschner-lobb", "width": 8, "height": 8, )" + fields + "}";
+    auto r = http_request(port_, http::verb::post, "/api/v1/render", body);
+    EXPECT_EQ(r.status, 400) << body << " -> " << r.body;
+    EXPECT_NE(r.body.find(needle), std::string::npos) << body << " -> " << r.body;
+  };
+  std::string planes;
+  for (int i = 0; i < 7; ++i) planes += std::string(i ? "," : "") + R"({"normal": [1, 0, 0], "offset": 0})";
+  expect(R"("clip": [)" + planes + "]", "clip");
+  expect(R"("clip": [{"normal": [0, 0, 0], "offset": 0}])", "clip[0].normal: must not be zero");
+  expect(R"("crop": [0, 0.7, 0, 1, 0.2, 1])", "crop: u0y");
+  expect(R"("mode": "iso", "iso": "half")", "iso");
+  expect(R"("mode": "iso")", "iso: required by mode iso");
+  expect(R"("mode": "xray")", "mode");
+  expect(R"("slice": {"origin": [0, 0, 0], "right": [1, 0, 0], "up": [0.6, 0.8, 0], "width": 1})",
+         "slice: right and up must be orthonormal");
+
+  Camera cam = orbit(0.7);
+  TransferFunction tf = default_tf();
+  json req = {{"dataset", "marschner-lobb"}, {"camera", camera_json(cam)}, {"tf", tf_to_json(tf)}, {"width", 40},
+              {"height", 32}, {"format", "png"}, {"full_res", true}, {"mode", "mip"}, {"jitter", true},
+              {"clip", {{{"normal", {1, 0, 0}}, {"offset", 0.1}}}}};
+  auto r = http_request(port_, http::verb::post, "/api/v1/render", req.dump());
+  ASSERT_EQ(r.status, 200) << r.body;
+  int w = 0, h = 0;
+  auto got = decode_png_rgb8(std::vector<uint8_t>(r.body.begin(), r.body.end()), &w, &h);
+  FrameParams p;
+  p.width = 40;
+  p.height = 32;
+  p.full_res = true;
+  p.modes.mode = Mode::Mip;
+  p.modes.jitter = true;
+  p.modes.clip = {ClipPlane{{1, 0, 0}, 0.1}};
+  EXPECT_EQ(got, reference_rgb(ml_, cam, tf, p));
+  EXPECT_NE(got, reference_rgb(ml_, cam, tf, 40, 32));
 }
 
 TEST_F(ServerTest, StreamConvergesToTheReferenceImage) {

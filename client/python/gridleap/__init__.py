@@ -97,10 +97,19 @@ class Client:
         return self._json(f"/api/v1/datasets/{urllib.parse.quote(dataset_id)}/histogram?bins={int(bins)}")
 
     def render_bytes(self, dataset, camera=None, tf=None, size=(512, 512), format="png", quality=90,
-                     full_res=False, shading=False, **params):
-        """POST /api/v1/render: (encoded image bytes, stats dict)."""
+                     full_res=False, shading=False, mode=None, iso=None, clip=None, crop=None, jitter=None,
+                     slice=None, **params):
+        """POST /api/v1/render: (encoded image bytes, stats dict).
+
+        The modes of the rendering model (sections 8-11), each sent only when given:
+        mode ("dvr", "mip", "minip", "iso"), iso (data units), clip ([{"normal": [x, y, z],
+        "offset": d}, ...], up to 6; keeps normal . p <= d), crop ([u0x, u0y, u0z, u1x, u1y, u1z]),
+        jitter (bool), slice ({"origin", "right", "up", "width"}: a slice instead of the camera's rays).
+        Other keyword arguments (step, ert, pixel_error, max_passes, background) go into the body as
+        they are."""
         body = {"dataset": dataset, "width": int(size[0]), "height": int(size[1]), "format": format,
                 "quality": int(quality), "full_res": bool(full_res), "shading": bool(shading), **params}
+        body.update(mode_fields(mode=mode, iso=iso, clip=clip, crop=crop, jitter=jitter, slice=slice))
         if camera is not None:
             body["camera"] = camera
         if tf is not None:
@@ -121,8 +130,28 @@ class Client:
     def stream(self, dataset, size=(256, 256), dpr=1.0, **options):
         """A progressive stream on a dataset; options as the ``options`` message takes them
         (shading, quality={'moving': q, 'still': q}, still_format, moving_scale, moving_passes,
-        settle_ms, preview)."""
+        settle_ms, preview, and the modes: mode, iso, clip, crop, jitter, slice as render_bytes
+        takes them)."""
         return Stream(self, dataset, size, dpr, options)
+
+
+def mode_fields(mode=None, iso=None, clip=None, crop=None, jitter=None, slice=None):
+    """The render parameters of the rendering model's sections 8-11 that are given, by their JSON
+    names (the same in a render body and a stream's options message)."""
+    out = {}
+    if mode is not None:
+        out["mode"] = str(mode)
+    if iso is not None:
+        out["iso"] = iso
+    if clip is not None:
+        out["clip"] = [dict(p) for p in clip]
+    if crop is not None:
+        out["crop"] = list(crop)
+    if jitter is not None:
+        out["jitter"] = bool(jitter)
+    if slice is not None:
+        out["slice"] = dict(slice)
+    return out
 
 
 class Stream:

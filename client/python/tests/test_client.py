@@ -76,6 +76,45 @@ def test_stream_iteration_and_errors(server):
         c.stream("no-such")
 
 
+def test_render_modes(server):
+    c = gridleap.Client(server.url)
+    dvr = c.render("marschner-lobb", camera=CAM, size=(40, 30), full_res=True)
+    mip = c.render("marschner-lobb", camera=CAM, size=(40, 30), full_res=True, mode="mip")
+    assert not np.array_equal(mip, dvr)
+    iso = c.render("marschner-lobb", camera=CAM, size=(40, 30), full_res=True, mode="iso", iso=0.5, jitter=True)
+    assert (iso.max(axis=2) > 0).mean() > 0.05, "no surface"
+    # A clip plane through the middle keeps the half with x <= 0: the other half goes dark.
+    half = c.render("marschner-lobb", size=(40, 30), full_res=True, mode="mip",
+                    camera={"eye": [0, 0, 2.5], "up": [0, 1, 0]}, clip=[{"normal": [1, 0, 0], "offset": 0}])
+    assert half[:, 24:].max() == 0 and half[:, :16].max() > 0
+    sl = c.render("marschner-lobb", size=(32, 32), full_res=True,
+                  slice={"origin": [0, 0, 0], "right": [1, 0, 0], "up": [0, 1, 0], "width": 1.0})
+    assert sl.shape == (32, 32, 3) and sl.max() > 0
+    for kw, field in [({"clip": [{"normal": [0, 0, 0]}]}, "normal"),
+                      ({"crop": [0.5, 0, 0, 0.4, 1, 1]}, "crop"),
+                      ({"mode": "iso", "iso": "high"}, "iso"),
+                      ({"slice": {"origin": [0, 0, 0], "right": [1, 0, 0], "up": [1, 1, 0], "width": 1}}, "slice"),
+                      ({"clip": [{"normal": [1, 0, 0]}] * 7}, "clip")]:
+        with pytest.raises(gridleap.ServerError) as e:
+            c.render("marschner-lobb", camera=CAM, size=(8, 8), **kw)
+        assert e.value.status == 400 and field in str(e.value), (kw, str(e.value))
+
+
+def test_stream_modes_match_the_render(server):
+    c = gridleap.Client(server.url)
+    with c.stream("marschner-lobb", size=(40, 30), mode="mip") as s:
+        i = s.set_camera(CAM)
+        f = s.wait_converged(input=i)
+        assert np.array_equal(f.image, c.render("marschner-lobb", camera=CAM, size=(40, 30), mode="mip"))
+        j = s.set_options(**gridleap.mode_fields(mode="iso", iso=0.5))
+        g = s.wait_converged(input=j)
+        assert np.array_equal(g.image, c.render("marschner-lobb", camera=CAM, size=(40, 30), mode="iso", iso=0.5))
+        s.set_options(clip=[{"normal": [0, 0, 0]}])
+        with pytest.raises(gridleap.ServerError) as e:
+            s.next_frame(timeout=30)
+        assert e.value.code in ("bad_options", "schema") and "normal" in str(e.value)
+
+
 def test_token(token_server):
     with pytest.raises(gridleap.ServerError) as e:
         gridleap.Client(token_server.url).datasets()

@@ -1,0 +1,155 @@
+// Rendering model sections 8-11 (modes, clipping, jitter, slices): the Vulkan renderer against
+// the CPU reference renderer, two implementations of the model written apart, at full
+// resolution; and the leaping each mode allows, which must cut samples without changing the
+// picture. ctest runs these with both pool layouts.
+#include <gtest/gtest.h>
+
+#include "render/render_params.h"
+#include "render/vulkan_support_test.h"
+
+namespace gridleap::test {
+namespace {
+
+Camera persp() {
+  Camera c;
+  c.eye = {1.2, 0.9, 1.6};
+  c.up = {0, 1, 0};
+  c.fov_y = 35;
+  return c;
+}
+
+std::shared_ptr<MemorySource> source() {
+  return std::make_shared<MemorySource>(Dims3{56, 44, 40}, std::array<double, 3>{1, 1, 1.25}, blobs, true, 16);
+}
+
+// PSNR of the 8-bit pictures over the pixels the volume covers (either renderer drew something
+// there, or the reference's ray met the box): the background would only inflate it.
+double covered_psnr(const ImageRGBA& a, const ImageRGBA& b, const std::vector<float>& ref_class) {
+  const float black[3] = {0, 0, 0};
+  auto x = to_rgb8(a, black), y = to_rgb8(b, black);
+  double se = 0;
+  size_t n = 0;
+  for (size_t i = 0; i < size_t(a.width) * a.height; ++i) {
+    if (ref_class[i] == 0 && a.rgba[4 * i + 3] == 0 && b.rgba[4 * i + 3] == 0) continue;
+    for (int c = 0; c < 3; ++c) {
+      double d = double(x[3 * i + c]) - double(y[3 * i + c]);
+      se += d * d;
+    }
+    n += 3;
+  }
+  EXPECT_GT(n, 300u) << "the view covers the volume";
+  if (se == 0) return 99.0;
+  return 10.0 * std::log10(255.0 * 255.0 / (se / double(n)));
+}
+
+struct Both {
+  double db = 0;
+  uint64_t vk_samples = 0, ref_samples = 0;
+  ImageRGBA vk, ref;
+};
+
+Both render_both(std::shared_ptr<MemorySource> src, FrameRenderer& vk, const FrameParams& p) {
+  Both b;
+  RendererConfig rc;
+  rc.engine = Engine::Reference;
+  rc.threads = 2;
+  rc.brick = 16;
+  auto ref = make_reference_renderer(src, rc);
+  Converged r = run_frame(*ref, persp(), test_tf(), p);
+  Converged v = run_frame(vk, persp(), test_tf(), p);
+  EXPECT_TRUE(r.converged && v.converged);
+  b.db = covered_psnr(v.last, r.last, ref->class_layer());
+  b.vk_samples = v.total.samples;
+  b.ref_samples = r.total.samples;
+  b.vk = v.last;
+  b.ref = r.last;
+  return b;
+}
+
+FrameParams frame(const std::string& modes_json) {
+  FrameParams p;
+  p.width = 64;
+  p.height = 48;
+  p.full_res = true;
+  p.max_passes = 60;
+  apply_mode_json(nlohmann::json::parse(modes_json), p.modes);
+  return p;
+}
+
+constexpr const char* kCut =
+    R"("clip": [{"normal": [1, 0.3, 0], "offset": 0.05}, {"normal": [0, 0, -1], "offset": 0.3}],
+       "crop": [0.1, 0, 0, 1, 0.85, 0.9])";
+
+TEST(VulkanModes, EachModeAgreesWithTheReference) {
+  auto src = source();
+  auto vk = make_vulkan_renderer(src, vcfg(16));
+  for (std::string mode : {R"("mode": "dvr")", R"("mode": "mip")", R"("mode": "minip")", R"("mode": "iso", "iso": 110)"})
+    for (std::string extra : {std::string(""), std::string(", ") + kCut + R"(, "jitter": true)"}) {
+      std::string js = "{" + mode + extra + "}";
+      Both b = render_both(src, *vk, frame(js));
+      EXPECT_GE(b.db, 50.0) << js;
+    }
+  // Jitter alone moves the samples of a DVR frame (and the renderers still agree).
+  Both plain = render_both(src, *vk, frame(R"({"mode": "dvr"})"));
+  Both jit = render_both(src, *vk, frame(R"({"mode": "dvr", "jitter": true})"));
+  EXPECT_GE(jit.db, 50.0);
+  EXPECT_LT(psnr_rgb8(plain.ref, jit.ref), 60.0) << "jitter changes the picture";
+}
+
+TEST(VulkanModes, ShadedDvrWithClipAgrees) {
+  auto src = source();
+  auto vk = make_vulkan_renderer(src, vcfg(16));
+  FrameParams p = frame(std::string("{") + kCut + "}");
+  p.shading = true;
+  EXPECT_GE(render_both(src, *vk, p).db, 50.0);
+}
+
+TEST(VulkanModes, SlicesAgreeWithTheReference) {
+  auto src = source();
+  auto vk = make_vulkan_renderer(src, vcfg(16));
+  double r = std::sqrt(0.5);
+  for (std::string js : {std::string(R"({"slice": {"origin": [0, 0, 0.05], "right": [1, 0, 0], "up": [0, 1, 0], "width": 1.2}})"),
+                         std::string(R"({"slice": {"origin": [0.05, -0.1, 0], "right": [)") + std::to_string(r) + ", " +
+                             std::to_string(r) + R"(, 0], "up": [0, 0, 1], "width": 0.9}, )" + kCut + "}"}) {
+    FrameParams p = frame(js);
+    Both b = render_both(src, *vk, p);
+    EXPECT_GE(b.db, 50.0) << js;
+    EXPECT_LE(b.vk_samples, uint64_t(p.width) * p.height) << "a slice is a ray of one sample";
+    // Adaptive: the slice's level is the coarsest within pixel_error pixels; converged, it is
+    // close to the full-resolution picture.
+    p.full_res = false;
+    p.pixel_error = 2;
+    Converged a = run_frame(*vk, persp(), test_tf(), p);
+    EXPECT_TRUE(a.converged);
+    EXPECT_GE(psnr_rgb8(a.last, b.ref), 25.0) << js;
+  }
+}
+
+TEST(VulkanModes, LeapingCutsSamplesOfMipAndIso) {
+  // The reference samples every position; the Vulkan renderer leaps what the mode allows (MIP:
+  // cells below the ray's maximum; iso: bricks and cells whose range excludes the value).
+  auto src = source();
+  auto vk = make_vulkan_renderer(src, vcfg(16));
+  for (std::string js : {R"({"mode": "mip"})", R"({"mode": "iso", "iso": 150})"}) {
+    Both b = render_both(src, *vk, frame(js));
+    EXPECT_GE(b.db, 50.0) << js;
+    EXPECT_LT(double(b.vk_samples), 0.7 * double(b.ref_samples)) << js << ": " << b.vk_samples << " vs " << b.ref_samples;
+  }
+}
+
+TEST(VulkanModes, AdaptiveModesConvergeCloseToFullResolution) {
+  auto src = source();
+  auto vk = make_vulkan_renderer(src, vcfg(16));
+  for (std::string js : {R"({"mode": "mip"})", R"({"mode": "iso", "iso": 110})"}) {
+    FrameParams full = frame(js);
+    FrameParams adaptive = full;
+    adaptive.full_res = false;
+    Converged f = run_frame(*vk, persp(), test_tf(), full);
+    Converged a = run_frame(*vk, persp(), test_tf(), adaptive);
+    EXPECT_TRUE(a.converged);
+    EXPECT_GE(psnr_rgb8(a.last, f.last), 25.0) << js;
+  }
+}
+
+}  // namespace
+}  // namespace gridleap::test
