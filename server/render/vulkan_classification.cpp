@@ -32,7 +32,9 @@ void VulkanRenderer::write_cell_extremes(uint32_t slot, uint32_t* w) {
   constexpr size_t per_word = 32 / gpu::CELL_BITS;
   for (size_t c = 0; c < ncells_; ++c) {
     double s = cls_.normalised(q_min_ + q[2 * c + (mip ? 1 : 0)] * step) * top;
-    double e = mip ? std::ceil(s + 1e-3) : std::floor(s - 1e-3);
+    // Exact multiples stay (a cell of zeros is 0); the shader's float s may pass the bound by a
+    // rounding error, which moves an extreme by as much.
+    double e = mip ? std::ceil(s - 1e-9) : std::floor(s + 1e-9);
     w[c / per_word] |= uint32_t(std::clamp(e, 0.0, top)) << (gpu::CELL_BITS * (c % per_word));
   }
 }
