@@ -241,6 +241,12 @@ void main() {
       // warm frame, where nothing is missing, runs this block once per ray instead of once per
       // brick crossing (docs/bench/render.md).
       bool pend = false, forced = false;
+      // Mode iso: where the crossing was found (its brick's slot and the point in it); shaded
+      // after the march, so that the loop body does not carry the gradient (CPU drivers run a
+      // loop body's every statement for the whole subgroup).
+      bool hit = false;
+      uint hit_slot = 0u;
+      vec3 hit_base = vec3(0.0), hit_local = vec3(0.0), hit_n = vec3(1.0);
       int fLs = 0;
       ivec3 fbks = ivec3(0);
       uint fws = 0u;
@@ -456,19 +462,12 @@ void main() {
             if (prev_ok && (v_prev - iso_t) * (texel - iso_t) <= 0.0 && v_prev != texel) {
               float ts = t_prev + (t - t_prev) * (iso_t - v_prev) / (texel - v_prev);
               vec3 cs = clamp((ou + ts * du) * n - 0.5, vec3(0.0), n - 1.0);
-              vec3 ls = clamp(cs - bo, vec3(-1.0), vec3(fb));
-              vec3 g;
-              g.x = texel_at(slot_base, ls + vec3(1, 0, 0)) - texel_at(slot_base, ls - vec3(1, 0, 0));
-              g.y = texel_at(slot_base, ls + vec3(0, 1, 0)) - texel_at(slot_base, ls - vec3(0, 1, 0));
-              g.z = texel_at(slot_base, ls + vec3(0, 0, 1)) - texel_at(slot_base, ls - vec3(0, 0, 1));
-              g *= 0.5;
-              vec3 rgb = tf_lookup(s_iso).rgb;
-              if (length(g) >= fr.value_map.z) {
-                vec3 gw = g * n / (2.0 * hs);
-                float nl_ = abs(dot(gw, d)) / length(gw);
-                rgb = rgb * (0.3 + 0.7 * nl_) + 0.2 * pow(nl_, 20.0);
-              }
-              acc = vec4(rgb, 1.0);
+              hit = true;
+              hit_slot = slot;
+              hit_base = slot_base;
+              hit_local = clamp(cs - bo, vec3(-1.0), vec3(fb));
+              hit_n = n;
+              acc = vec4(0.0, 0.0, 0.0, 1.0);
               depth = ts;
               flags |= RAY_HAS_DEPTH | RAY_SAMPLED;
               k += m;
@@ -515,6 +514,22 @@ void main() {
         } while (t0 + (float(k) + jit) * Delta < min(tend, t1));
       }
       } while (pend);
+      }
+      if (mode == MODE_ISO && hit) {
+        // Section 8: rgb(s_iso) shaded with the gradient at the crossing, on the level of sample k.
+        vec3 gp = hit_local + float(GHOST);
+        vec3 g;
+        g.x = sample_brick(hit_slot, hit_base, gp + vec3(1, 0, 0)) - sample_brick(hit_slot, hit_base, gp - vec3(1, 0, 0));
+        g.y = sample_brick(hit_slot, hit_base, gp + vec3(0, 1, 0)) - sample_brick(hit_slot, hit_base, gp - vec3(0, 1, 0));
+        g.z = sample_brick(hit_slot, hit_base, gp + vec3(0, 0, 1)) - sample_brick(hit_slot, hit_base, gp - vec3(0, 0, 1));
+        g *= 0.5;
+        vec3 rgb = tf_lookup(s_iso).rgb;
+        if (length(g) >= fr.value_map.z) {
+          vec3 gw = g * hit_n / (2.0 * hs);
+          float nl_ = abs(dot(gw, d)) / length(gw);
+          rgb = rgb * (0.3 + 0.7 * nl_) + 0.2 * pow(nl_, 20.0);
+        }
+        acc = vec4(rgb, 1.0);
       }
       if (acc.a >= ert) flags |= RAY_SATURATED;
       taken = nsamp - st.samples;
