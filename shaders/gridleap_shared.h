@@ -106,9 +106,13 @@ GLP_CONST(uint, CELL_RADIUS_MAX, 15u);
 // starts each ray at its tile's start and ends it at its end).
 GLP_CONST(uint, RAY_TILE, 8u);
 
+// Per level: its layout and where the frame samples it (rendering model section 12, written by
+// the host from render/level_choice.h, so that the shader picks the level the reference does).
 struct LevelInfo {
-  ivec4 dims;   // voxels per axis, w unused
+  ivec4 dims;   // voxels per axis, w the stride exponent e: samples of this level lie at k = 0 mod 2^e
   ivec4 grid;   // bricks per axis, w = page-table offset of the level
+  vec4 lod;     // x: the t from which the rule picks this level (0 for level 0; +inf never),
+                // y: the t where it stops picking it (+inf for the last); zw unused
 };
 
 struct FrameUniforms {
@@ -117,7 +121,7 @@ struct FrameUniforms {
   vec4 right;      // xyz r, w aspect W/H
   vec4 up;         // xyz u, w orthographic view height
   vec4 half_size;  // xyz half of the world box, w reference step delta
-  vec4 params;     // x step (finest voxels), y ert, z LOD factor f/s0 (perspective) or lod (ortho), w unused
+  vec4 params;     // x step (finest voxels), y ert, zw unused
   vec4 value_map;  // x, y: s = texel*x + y; z: gradient threshold (in texel units); w unused
   vec4 pool_inv;   // xyz 1 / atlas texel dims, w unused
   ivec4 pool_slots;// slots per atlas axis, w slot edge (b + 2g)
@@ -146,7 +150,7 @@ struct RayState {
   uint k;          // index of the next sample: t_k = t0 + (k + 0.5) * Delta
   uint flags;      // RAY_*
   float depth;     // where A first reached 0.5 (valid with RAY_HAS_DEPTH)
-  float lod_sum;   // sum of levels sampled so far
+  float lod_sum;   // sum of the samples' levels weighted by what each adds to A (mean: lod_sum / A)
   uint samples;    // samples taken so far
   float t_end;     // where the ray ends: its box exit, or earlier its tile's range end (first pass)
   uint pad1, pad2;
@@ -154,7 +158,7 @@ struct RayState {
 
 // Push constants of the raycast: where in tile_list a first pass's dispatch starts.
 struct RaycastPush {
-  uint tile_base;
+  uint tile_base;  // first workgroup of the dispatch in its list: tiles of a first pass, rays of a resuming one
 };
 
 struct Counters {
@@ -165,8 +169,9 @@ struct Counters {
 };
 
 #ifdef __cplusplus
-static_assert(sizeof(LevelInfo) == 32);
-static_assert(sizeof(FrameUniforms) == 12 * 16 + MAX_LEVELS * 32);
+static_assert(sizeof(LevelInfo) == 48);
+static_assert(offsetof(LevelInfo, lod) == 32);
+static_assert(sizeof(FrameUniforms) == 12 * 16 + MAX_LEVELS * 48);
 static_assert(offsetof(FrameUniforms, levels) == 12 * 16);
 static_assert(offsetof(FrameUniforms, image) == 9 * 16);
 static_assert(sizeof(ModeUniforms) == (3 + MAX_CLIP_PLANES) * 16);

@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "net/shared_state.h"
 #include "render/render_params.h"
+#include "store/chunk_cache.h"
 
 namespace gridleap::net {
 
@@ -94,6 +95,16 @@ Response metrics(SharedState& sh, const Request& req) {
   sh.metrics.cache_hits = c.hits;
   sh.metrics.cache_misses = c.misses;
   sh.metrics.cache_bytes = c.bytes;
+  sh.metrics.fetch_requests = c.fetch_requests;
+  sh.metrics.fetch_bytes = c.fetch_bytes;
+  sh.metrics.fetch_retries = c.fetch_retries;
+  sh.metrics.fetch_seconds = c.fetch_ms / 1000.0;
+  if (auto d = DiskChunkCache::from_env()) {
+    auto ds = d->stats();
+    sh.metrics.disk_cache_hits = ds.hits;
+    sh.metrics.disk_cache_misses = ds.misses;
+    sh.metrics.disk_cache_bytes = ds.bytes;
+  }
   return make_response(req, http::status::ok, sh.metrics.prometheus(), "text/plain; version=0.0.4");
 }
 
@@ -192,6 +203,8 @@ void render(const Shared& sh, const Request& req, const Send& send) {
       return send(error_response(req, http::status::not_found, "unknown_dataset",
                                  "dataset '" + id + "' is not in the catalog"));
     rr = parse_render_request(body);
+    if (!body.contains("tf"))
+      if (auto tf = sh->catalog.default_tf(id)) rr.tf = *tf;
   } catch (const UsageError& e) {
     return send(error_response(req, http::status::bad_request, "bad_request", e.what()));
   }
@@ -203,6 +216,63 @@ void render(const Shared& sh, const Request& req, const Send& send) {
   if (!ok)
     send(error_response(req, http::status::service_unavailable, "busy",
                         sh->draining ? "server shutting down" : "render queue full"));
+}
+
+// POST /api/v1/jobs: a movie job queued (202, its status and where to poll).
+Response job_submit(SharedState& sh, const Request& req) {
+  if (req.method() != http::verb::post)
+    return error_response(req, http::status::method_not_allowed, "method", "POST only");
+  nlohmann::json body;
+  try {
+    body = nlohmann::json::parse(req.body());
+  } catch (const std::exception& e) {
+    return error_response(req, http::status::bad_request, "malformed_json", std::string("request body: ") + e.what());
+  }
+  try {
+    nlohmann::json st = sh.jobs.submit(body);
+    auto res = json_response(req, http::status::accepted, st);
+    res.set(http::field::location, "/api/v1/jobs/" + st["id"].get<std::string>());
+    return res;
+  } catch (const JobService::NotFound& e) {
+    return error_response(req, http::status::not_found, "unknown_dataset", e.what());
+  } catch (const JobService::Busy& e) {
+    return error_response(req, http::status::service_unavailable, "busy", e.what());
+  }
+}
+
+// GET /api/v1/jobs/ID (progress) and /api/v1/jobs/ID/frames.zip|frames.mp4 (the output).
+Response job(SharedState& sh, const Request& req, const std::string& rest) {
+  if (!is_get(req)) return get_only(req);
+  auto slash = rest.find('/');
+  std::string id = rest.substr(0, slash);
+  if (slash == std::string::npos) {
+    auto st = sh.jobs.status(id);
+    if (!st) return error_response(req, http::status::not_found, "unknown_job", "no job '" + id + "'");
+    return json_response(req, http::status::ok, *st);
+  }
+  std::string file = rest.substr(slash + 1);
+  if (file != "frames.zip" && file != "frames.mp4")
+    return error_response(req, http::status::not_found, "not_found", "no such endpoint: " + file);
+  bool known = false;
+  std::string path = sh.jobs.output(id, file, &known);
+  if (!known) return error_response(req, http::status::not_found, "unknown_job", "no job '" + id + "'");
+  if (path.empty()) {
+    auto st = sh.jobs.status(id);
+    std::string state = st ? (*st)["state"].get<std::string>() : "gone";
+    if (state == "done")  // only an mp4 can be missing from a finished job
+      return error_response(req, http::status::not_found, "no_mp4",
+                            "job '" + id + "' has no MP4 (no ffmpeg on the server, frames not PNG, or ffmpeg failed)");
+    return error_response(req, http::status::conflict, "not_ready",
+                          "job '" + id + "' is " + state);
+  }
+  std::ifstream f(path, std::ios::binary);
+  if (!f)
+    return error_response(req, http::status::not_found, "unknown_job", "job '" + id + "' output is gone");
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  auto res = make_response(req, http::status::ok, ss.str(), file == "frames.zip" ? "application/zip" : "video/mp4");
+  res.set(http::field::content_disposition, "attachment; filename=\"" + id + "-" + file + "\"");
+  return res;
 }
 
 // The API behind the token; false when path is none of its endpoints.
@@ -217,6 +287,10 @@ bool api(const Shared& sh, const Request& req, const std::string& path, const st
     send(dataset(*sh, req, path.substr(ds.size() + 1), query));
   else if (path == "/api/v1/render")
     render(sh, req, send);
+  else if (path == "/api/v1/jobs" || path == "/api/v1/jobs/")
+    send(job_submit(*sh, req));
+  else if (path.rfind("/api/v1/jobs/", 0) == 0)
+    send(job(*sh, req, path.substr(13)));
   else
     return false;
   return true;

@@ -3,6 +3,7 @@
 // converged, read the picture after each pass. No Vulkan or network types here.
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <nlohmann/json.hpp>
@@ -95,15 +96,25 @@ struct RendererConfig {
   // not yet classified count as missing, so the pass is coarser); < 0: until it has finished,
   // which makes first passes independent of timing (tests that compare them).
   int classify_wait_ms = 30;
+  // How long a pass waits for the bricks the last pass asked for, at most (it waits about as
+  // long as a raycast takes, so loading and raycasting overlap; a frame's first pass never
+  // waits); < 0: until every one has loaded, which makes the passes of a frame independent of
+  // timing (tests that compare them).
+  int page_wait_ms = 250;
 };
 
 struct PassStats {
   double raycast_ms = 0, readback_ms = 0, io_ms = 0, decompress_ms = 0, upload_ms = 0,
          classify_ms = 0, bounds_ms = 0, total_ms = 0;  // bounds: the rays' tile ranges (ray_bounds.h)
+  // load: the pager's threads' time reading bricks (through the host cache: I/O, decompression
+  // and rebricking) since the last pass, summed over its threads, mostly hidden behind
+  // raycasting; page_wait: how long the pass waited for bricks before it started.
+  double load_ms = 0, page_wait_ms = 0;
   uint64_t bricks_requested = 0, requests_dropped = 0, bricks_loaded = 0, bricks_evicted = 0;
   uint64_t working_set_bricks = 0, working_set_bytes = 0;
   uint64_t cache_hits = 0, cache_misses = 0;
   uint64_t rays_finished = 0, samples = 0;
+  bool cancelled = false;  // stopped part-way by the cancel hook: its picture is not whole
   nlohmann::json to_json() const;
   void accumulate(const PassStats& o);  // sums times and counts; working set takes the max
 };
@@ -132,6 +143,14 @@ class FrameRenderer {
   virtual const std::vector<float>& lod_layer() const = 0;
   virtual const std::vector<float>& class_layer() const = 0;
   virtual const BrickSource& source() const = 0;
+  // False while the bricks the last pass asked for are still loading and none has arrived: a
+  // pass now would show what the last one did. Schedulers of several renderers on one thread
+  // pass over such a renderer instead of waiting for it.
+  virtual bool refine_ready() const { return true; }
+  // Asked between parts of a pass: true stops the pass there (PassStats::cancelled; the
+  // picture is then not whole, and the next pass starts the frame's rays afresh). A scheduler
+  // drops a frame that a newer update made stale this way instead of finishing its pass.
+  virtual void set_cancel(std::function<bool()> cancelled) { (void)cancelled; }
 };
 
 std::unique_ptr<FrameRenderer> make_renderer(std::shared_ptr<BrickSource> src,
