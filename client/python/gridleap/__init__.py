@@ -66,6 +66,14 @@ class Image(np.ndarray):
         return self._png if self._png is not None else _png(np.asarray(self))
 
 
+def _number(x):
+    """x as a float where it is one (numpy scalars too), else as given for the server to refuse."""
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return x
+
+
 def mode_fields(mode=None, iso=None, clip=None, crop=None, jitter=None, slice=None):
     """The rendering model's mode fields (sections 8-11) as the server's JSON takes them, only
     those given: mode "dvr"|"mip"|"minip"|"iso"; iso in data units; clip a list of planes, each
@@ -76,12 +84,19 @@ def mode_fields(mode=None, iso=None, clip=None, crop=None, jitter=None, slice=No
     if mode is not None:
         out["mode"] = str(mode)
     if iso is not None:
-        out["iso"] = float(iso)
+        out["iso"] = _number(iso)
     if clip is not None:
         planes = []
         for c in clip:
             if isinstance(c, dict):
-                planes.append({"normal": [float(v) for v in c["normal"]], "offset": float(c["offset"])})
+                # Numbers made JSON's, a missing field left missing: the server's one parser
+                # judges a plane (its errors name the field).
+                plane = dict(c)
+                if "normal" in plane:
+                    plane["normal"] = [_number(v) for v in plane["normal"]]
+                if "offset" in plane:
+                    plane["offset"] = _number(plane["offset"])
+                planes.append(plane)
             else:
                 nx, ny, nz, d = c
                 planes.append({"normal": [float(nx), float(ny), float(nz)], "offset": float(d)})
