@@ -412,7 +412,7 @@ class ReferenceRenderer final : public FrameRenderer {
     // DVR: levels weighted by what each sample adds to A; the other modes: each sample's level.
     double lod_sum = 0;
     int cur_level = -1;
-    glm::dvec3 n, to_world, c_at0, c_per_t;
+    glm::dvec3 n(1.0), to_world(1.0), c_at0(0.0), c_per_t(0.0);  // set at the first sample
     double rel = 0;  // the sample spacing over δ
     // The shaded colour of a sample at clamped voxel coordinates cc (model section 5).
     auto shade = [&](std::array<double, 3> rgb, const glm::dvec3& cc) {

@@ -22,10 +22,6 @@ uint32_t VulkanRenderer::mode_flags() const {
   return flags;
 }
 
-bool VulkanRenderer::orthographic() const {
-  return cam_.projection == Projection::Orthographic || p_.modes.slice.has_value();
-}
-
 double VulkanRenderer::view_height() const {
   return p_.modes.slice ? p_.modes.slice->width * p_.height / p_.width : cam_.height;
 }

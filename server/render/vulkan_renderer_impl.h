@@ -106,10 +106,9 @@ class VulkanRenderer final : public FrameRenderer {
   void write_uniforms(int rw, int rh);
   void write_tile_ranges(int rw, int rh);
   uint32_t frame_flags() const;
-  // Rendering model sections 8-11 (vulkan_frame_setup.cpp): the mode's frame flags, whether the
-  // view is orthographic (a slice is), its world height, and the ModeUniforms.
+  // Rendering model sections 8-11 (vulkan_frame_setup.cpp): the mode's frame flags, the view's
+  // world height (a slice's when it is one), and the ModeUniforms.
   uint32_t mode_flags() const;
-  bool orthographic() const;
   double view_height() const;
   void write_mode_uniforms(gpu::ModeFrame& mf) const;
   vk::PipelineKey pipeline_key(uint32_t flags) const;
