@@ -4,6 +4,7 @@
 // picture. ctest runs these with both pool layouts.
 #include <gtest/gtest.h>
 
+#include "core/volume.h"
 #include "render/render_params.h"
 #include "render/vulkan_support_test.h"
 
@@ -45,6 +46,7 @@ double covered_psnr(const ImageRGBA& a, const ImageRGBA& b, const std::vector<fl
 struct Both {
   double db = 0;
   uint64_t vk_samples = 0, ref_samples = 0;
+  float ref_lod_max = 0;  // the coarsest mean level of the reference's pixels
   ImageRGBA vk, ref;
 };
 
@@ -67,6 +69,7 @@ Both render_both(std::shared_ptr<MemorySource> src, FrameRenderer& vk, const Fra
   b.ref_samples = r.total.samples;
   b.vk = v.last;
   b.ref = r.last;
+  for (float l : ref->lod_layer()) b.ref_lod_max = std::max(b.ref_lod_max, l);
   return b;
 }
 
@@ -132,13 +135,18 @@ TEST(VulkanModes, SlicesAgreeWithTheReference) {
     Both b = render_both(src, *vk, p);
     EXPECT_GE(b.db, 50.0) << js;
     EXPECT_LE(b.vk_samples, uint64_t(p.width) * p.height) << "a slice is a ray of one sample";
-    // Adaptive: the slice's level is the coarsest within pixel_error pixels; converged, it is
-    // close to the full-resolution picture.
+    // Adaptive: the slice's level is the coarsest within pixel_error pixels of w / W (model
+    // section 11), the same in both renderers (render/level_choice.h); converged, it is close
+    // to the full-resolution picture.
     p.full_res = false;
     p.pixel_error = 2;
-    Converged a = run_frame(*vk, persp(), test_tf(), p);
-    EXPECT_TRUE(a.converged);
-    EXPECT_GE(psnr_rgb8(a.last, b.ref), 25.0) << js;
+    Both a = render_both(src, *vk, p);
+    // Level 1 (reference step 2 delta, section 2) is due where it is within pixel_error pixels.
+    double delta = volume_geometry(src->info().dims, src->info().spacing).delta;
+    bool coarse = 2 * delta <= p.pixel_error * p.modes.slice->width / p.width;
+    EXPECT_EQ(a.ref_lod_max > 0.0f, coarse) << js << ": the slice's level from its pixel size";
+    EXPECT_GE(a.db, 50.0) << js << ": both renderers sample the slice's level";
+    EXPECT_GE(psnr_rgb8(a.vk, b.ref), 25.0) << js;
   }
 }
 
