@@ -22,9 +22,11 @@ LevelChoice::LevelChoice(const SourceInfo& info, const Camera& cam, const FrameP
     stride_[size_t(L)] = std::clamp(int(std::floor(std::log2(rel) + 1e-9)), 0, L);
     if (p.full_res) continue;
     double dl = rel * delta;
-    if (cam.projection == Projection::Orthographic) {
-      // phi = height / H at every t: the level is chosen once for the frame.
-      if (dl <= p.pixel_error * cam.height / p.height) from_[size_t(L)] = 0.0;
+    if (p.modes.slice || cam.projection == Projection::Orthographic) {
+      // phi = height / H at every t: the level is chosen once for the frame. A slice is the
+      // orthographic view of height w H / W (model section 11).
+      double height = p.modes.slice ? p.modes.slice->width * p.height / p.width : cam.height;
+      if (dl <= p.pixel_error * height / p.height) from_[size_t(L)] = 0.0;
     } else {
       // delta_L <= pixel_error * 2 t tan(fov_y / 2) / H  <=>  t >= from.
       double per_t = p.pixel_error * 2.0 * std::tan(cam.fov_y * M_PI / 360.0) / p.height;

@@ -22,6 +22,7 @@ namespace gridleap {
 
 class LevelChoice {
  public:
+  // A slice (p.modes.slice) chooses as the orthographic view of its plane, whatever cam is.
   LevelChoice(const SourceInfo& info, const Camera& cam, const FrameParams& p);
 
   int levels() const { return int(from_.size()); }
