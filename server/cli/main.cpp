@@ -1,3 +1,5 @@
+#include <malloc.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <map>
@@ -14,6 +16,11 @@ std::vector<Command>& registry() {
 
 int main(int argc, char** argv) {
   using namespace gridleap;
+  // Bricks, images and frames are large buffers allocated on many threads (loaders, encoder,
+  // sessions): a fixed mmap threshold hands each back to the system when freed, instead of
+  // glibc raising the threshold and keeping them in per-thread arenas, which grows the RSS with
+  // the number of sessions.
+  mallopt(M_MMAP_THRESHOLD, 128 * 1024);
   CLI::App app{"gridleap: ray-guided volume rendering of data larger than memory"};
   app.require_subcommand(1);
   app.set_version_flag("--version", GRIDLEAP_VERSION);

@@ -21,6 +21,9 @@ struct ExrExtras {
 
 std::vector<uint8_t> encode_png(const ImageRGBA& img, const float background[3]);
 std::vector<uint8_t> encode_jpeg(const ImageRGBA& img, const float background[3], int quality);
+// The same from 8-bit RGB pixels (to_rgb8), width * height * 3 bytes.
+std::vector<uint8_t> encode_png_rgb8(const std::vector<uint8_t>& rgb, int width, int height);
+std::vector<uint8_t> encode_jpeg_rgb8(const std::vector<uint8_t>& rgb, int width, int height, int quality);
 std::vector<uint8_t> encode_exr(const ImageRGBA& img, const ExrExtras& extras = {});
 std::vector<uint8_t> encode_image(const ImageRGBA& img, ImageFormat f, const float background[3],
                                   int quality = 90, const ExrExtras& extras = {});

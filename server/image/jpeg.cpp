@@ -22,13 +22,18 @@ using Tj = std::unique_ptr<void, TjDeleter>;
 std::vector<uint8_t> encode_jpeg(const ImageRGBA& img, const float background[3], int quality) {
   if (quality < 1 || quality > 100) throw UsageError("jpeg quality: must be in 1..100");
   if (img.width < 1 || img.height < 1) throw Error("jpeg: empty image");
-  std::vector<uint8_t> rgb = to_rgb8(img, background);
+  return encode_jpeg_rgb8(to_rgb8(img, background), img.width, img.height, quality);
+}
+
+std::vector<uint8_t> encode_jpeg_rgb8(const std::vector<uint8_t>& rgb, int width, int height, int quality) {
+  if (quality < 1 || quality > 100) throw UsageError("jpeg quality: must be in 1..100");
+  if (width < 1 || height < 1 || rgb.size() != size_t(width) * size_t(height) * 3) throw Error("jpeg: bad image size");
   Tj tj(tjInitCompress());
   if (!tj) throw Error("jpeg: cannot create a compressor");
   unsigned char* buf = nullptr;
   unsigned long len = 0;
   // Full-resolution chroma: volume renderings have thin coloured edges that 4:2:0 smears.
-  if (tjCompress2(tj.get(), rgb.data(), img.width, 0, img.height, TJPF_RGB, &buf, &len,
+  if (tjCompress2(tj.get(), rgb.data(), width, 0, height, TJPF_RGB, &buf, &len,
                   TJSAMP_444, quality, 0) != 0) {
     if (buf) tjFree(buf);
     fail(tj.get(), "encode");

@@ -22,7 +22,11 @@ void check(int rc, const char* what) {
 
 std::vector<uint8_t> encode_png(const ImageRGBA& img, const float background[3]) {
   if (img.width < 1 || img.height < 1) throw Error("png: empty image");
-  std::vector<uint8_t> rgb = to_rgb8(img, background);
+  return encode_png_rgb8(to_rgb8(img, background), img.width, img.height);
+}
+
+std::vector<uint8_t> encode_png_rgb8(const std::vector<uint8_t>& rgb, int width, int height) {
+  if (width < 1 || height < 1 || rgb.size() != size_t(width) * size_t(height) * 3) throw Error("png: bad image size");
   Ctx ctx(spng_ctx_new(SPNG_CTX_ENCODER));
   if (!ctx) throw Error("png: out of memory");
   check(spng_set_option(ctx.get(), SPNG_ENCODE_TO_BUFFER, 1), "encoder option");
@@ -33,8 +37,8 @@ std::vector<uint8_t> encode_png(const ImageRGBA& img, const float background[3])
   check(spng_set_option(ctx.get(), SPNG_IMG_COMPRESSION_LEVEL, 1), "compression level");
   check(spng_set_option(ctx.get(), SPNG_FILTER_CHOICE, SPNG_FILTER_CHOICE_UP), "filter choice");
   spng_ihdr ihdr{};
-  ihdr.width = uint32_t(img.width);
-  ihdr.height = uint32_t(img.height);
+  ihdr.width = uint32_t(width);
+  ihdr.height = uint32_t(height);
   ihdr.bit_depth = 8;
   ihdr.color_type = SPNG_COLOR_TYPE_TRUECOLOR;
   check(spng_set_ihdr(ctx.get(), &ihdr), "header");

@@ -179,21 +179,24 @@ void RenderService::send(Stream& j, bool converged, const PassStats& ps, double 
     f->stats["transport"] = transport_json(c);
   j.skipped = 0;
   // Encoding runs on the encoder thread, so the next pass (another session's, or this one's
-  // refinement) starts at once; the image is copied because the renderer's next pass writes it.
-  auto img = std::make_shared<ImageRGBA>(j.renderer->image());
+  // refinement) starts at once; the frame goes to it as 8-bit pixels (what the codecs take), a
+  // quarter of the renderer's float image, which its next pass overwrites.
+  const ImageRGBA& img = j.renderer->image();
+  const float bg[3] = {0, 0, 0};
+  auto rgb = std::make_shared<std::vector<uint8_t>>(to_rgb8(img, bg));
+  int w = img.width, ht = img.height;
   std::weak_ptr<StreamSink> weak = sink;
-  encoder_.post([this, img, f, h, png, q, weak]() mutable {
+  encoder_.post([this, rgb, w, ht, f, h, png, q, weak]() mutable {
     auto sink = weak.lock();
     if (!sink) return;
     try {
-      const float bg[3] = {0, 0, 0};
-      std::vector<uint8_t> payload = png ? encode_png(*img, bg) : encode_jpeg(*img, bg, q);
-      h.width = uint32_t(img->width);
-      h.height = uint32_t(img->height);
+      std::vector<uint8_t> payload = png ? encode_png_rgb8(*rgb, w, ht) : encode_jpeg_rgb8(*rgb, w, ht, q);
+      h.width = uint32_t(w);
+      h.height = uint32_t(ht);
       h.server_time_us = unix_us();
       f->bytes = encode_frame(h, payload.data(), payload.size());
-      f->stats["width"] = img->width;
-      f->stats["height"] = img->height;
+      f->stats["width"] = w;
+      f->stats["height"] = ht;
       f->stats["frame_ms"] = ms_since(f->change_time);
       sink->deliver_frame(std::move(f));
     } catch (const std::exception& e) {

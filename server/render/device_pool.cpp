@@ -235,6 +235,21 @@ void DevicePool::set_contents(uint32_t slot, std::array<float, 2> range, const u
 
 uint32_t DevicePool::next_pass_mark() { return ++pass_mark_; }
 
+void DevicePool::set_claims(uint32_t claimant, const std::vector<uint64_t>& keys) {
+  auto& mine = claimed_[claimant];
+  for (uint64_t k : mine)
+    if (auto it = claims_.find(k); it != claims_.end() && it->second == claimant) claims_.erase(it);
+  mine.clear();
+  for (uint64_t k : keys)
+    if (claims_.emplace(k, claimant).second) mine.push_back(k);
+  if (mine.empty()) claimed_.erase(claimant);
+}
+
+bool DevicePool::claimed_by_other(uint32_t claimant, uint64_t key) const {
+  auto it = claims_.find(key);
+  return it != claims_.end() && it->second != claimant;
+}
+
 void DevicePool::upload(const std::vector<std::pair<size_t, uint32_t>>& copies) {
   if (copies.empty()) return;
   if (buffer_) {

@@ -72,6 +72,13 @@ class DevicePool {
   uint64_t generation(uint32_t slot) const { return gen_[slot]; }
   size_t cells_per_slot() const { return ncells_; }
 
+  // Bricks that a renderer's pager is loading, so that renderers of one dataset do not each
+  // load the same brick at once (the others find it in the pool when it lands). A renderer
+  // states all of its claims at once, each pass; an empty list lets go of them.
+  uint32_t new_claimant() { return next_claimant_++; }
+  void set_claims(uint32_t claimant, const std::vector<uint64_t>& keys);
+  bool claimed_by_other(uint32_t claimant, uint64_t key) const;
+
   // Marks of raycast passes, increasing across every session (so LRU compares them).
   uint32_t next_pass_mark();
 
@@ -107,6 +114,9 @@ class DevicePool {
   uint64_t next_gen_ = 1;
   uint32_t pass_mark_ = 0;
   std::vector<std::weak_ptr<BrickSource>> sources_;  // index: source id
+  uint32_t next_claimant_ = 1;
+  std::unordered_map<uint64_t, uint32_t> claims_;                // key -> claimant
+  std::unordered_map<uint32_t, std::vector<uint64_t>> claimed_;  // claimant -> its keys
 };
 
 }  // namespace gridleap

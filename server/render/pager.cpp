@@ -131,6 +131,11 @@ bool Pager::pending(uint32_t index) const {
   return pending_.count(index) != 0;
 }
 
+std::vector<uint32_t> Pager::pending_list() const {
+  std::lock_guard<std::mutex> lk(mu_);
+  return std::vector<uint32_t>(pending_.begin(), pending_.end());
+}
+
 PagerStats Pager::stats() const {
   std::lock_guard<std::mutex> lk(mu_);
   return stats_;

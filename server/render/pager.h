@@ -60,6 +60,8 @@ class Pager {
   size_t ready() const;
   // True when `index` is queued, loading or waiting to be taken.
   bool pending(uint32_t index) const;
+  // Every such brick.
+  std::vector<uint32_t> pending_list() const;
   PagerStats stats() const;
 
  private:

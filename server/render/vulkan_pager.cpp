@@ -208,9 +208,16 @@ void VulkanRenderer::wait_for_pager(bool first_pass) {
 
 void VulkanRenderer::take_loaded(PassStats& ps) {
   if (!pager_) return;
-  std::vector<LoadedBrick> got = pager_->take(std::numeric_limits<size_t>::max());
+  std::vector<LoadedBrick> got;
+  try {
+    got = pager_->take(std::numeric_limits<size_t>::max());
+  } catch (...) {
+    update_claims();
+    throw;
+  }
   apply_loaded(got, ps, false);
   account_loading(ps);
+  if (!got.empty()) update_claims();
 }
 
 void VulkanRenderer::account_loading(PassStats& ps) {
@@ -233,7 +240,19 @@ void VulkanRenderer::account_loading(PassStats& ps) {
 
 void VulkanRenderer::request_bricks(const std::vector<uint32_t>& keys, PassStats& ps) {
   std::vector<uint32_t> todo = to_load(keys, ps, false);
+  // A brick another renderer is loading is left to it: it shows up in the pool (sync_pool),
+  // or this renderer's rays ask for it again.
+  todo.erase(std::remove_if(todo.begin(), todo.end(),
+                            [&](uint32_t i) { return pool_->claimed_by_other(claimant_, DevicePool::key(source_id_, i)); }),
+             todo.end());
   pager_->request(todo);
+  update_claims();
+}
+
+void VulkanRenderer::update_claims() {
+  std::vector<uint64_t> claims;
+  for (uint32_t i : pager_->pending_list()) claims.push_back(DevicePool::key(source_id_, i));
+  pool_->set_claims(claimant_, claims);
 }
 
 }  // namespace gridleap::vkr

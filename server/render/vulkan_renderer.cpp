@@ -99,10 +99,15 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
 
   load_coarsest();
   cache_seen_ = src_->cache_stats();
-  // As many loaders as decode workers, at most a staging buffer's worth of bricks waiting.
+  // As many loaders as decode workers; at most a staging buffer's worth of loaded bricks, and
+  // 128, wait to be taken (host memory per session stays small beside the shared pool).
   pager_ = std::make_unique<Pager>([this](uint32_t i, LoadedBrick& out) { load_brick(i, out); }, workers_.size(),
-                                   pool_->staging_slots());
+                                   std::min<size_t>(pool_->staging_slots(), 128));
   pager_seen_ = pager_->stats();
+  {
+    auto lk = pool_->lock();
+    claimant_ = pool_->new_claimant();
+  }
   usual.get();
   check_validation("initialisation");
   // The passes after a frame's first resume their rays: that variant compiles in the background.
@@ -117,6 +122,7 @@ VulkanRenderer::~VulkanRenderer() {
   stop_classifier();
   {
     auto lk = pool_->lock();
+    pool_->set_claims(claimant_, {});
     for (uint32_t s : pinned_) pool_->slots_lru().unpin(s);
   }
   vkDeviceWaitIdle(ctx_.device());

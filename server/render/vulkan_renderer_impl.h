@@ -86,6 +86,8 @@ class VulkanRenderer final : public FrameRenderer {
   void wait_for_pager(bool first_pass);
   void take_loaded(PassStats& ps);
   void request_bricks(const std::vector<uint32_t>& keys, PassStats& ps);
+  // Tells the pool which bricks this renderer's pager is loading. Under the pool's lock.
+  void update_claims();
   // Cache and pager figures since the last pass go to this one.
   void account_loading(PassStats& ps);
   // Brings this renderer's page table up to date with the shared pool: slots that other
@@ -131,6 +133,7 @@ class VulkanRenderer final : public FrameRenderer {
   bool buffer_pool_ = false;  // pool in a texel buffer of corner records (manual trilinear) instead of the atlas
   std::shared_ptr<DevicePool> pool_;  // shared with every renderer of the process that fits it
   uint32_t source_id_ = 0;            // this source in the pool's keys
+  uint32_t claimant_ = 0;             // this renderer in the pool's claims of bricks being loaded
   std::vector<uint32_t> mine_;        // per slot: the brick of this source it holds that the page table maps, or kNone
   std::vector<uint64_t> seen_;        // per slot: its generation when this renderer last looked
   std::vector<uint32_t> pinned_;      // slots this renderer pinned (its coarsest level)
