@@ -16,13 +16,6 @@
 #include "net/protocol.h"
 #include "net/server.h"
 
-namespace beast = boost::beast;
-namespace websocket = beast::websocket;
-namespace asio = boost::asio;
-using tcp = asio::ip::tcp;
-using nlohmann::json;
-using BenchClock = std::chrono::steady_clock;
-
 namespace gridleap::net {
 
 using namespace benchc;
@@ -32,15 +25,7 @@ json bench_serve(const ServeBenchOptions& o) {
   json results = json::array();
   for (int n : o.sessions) {
     if (n < 1 || n > 64) throw UsageError("--sessions: each count must be in 1..64");
-    ServerConfig cfg;
-    cfg.port = 0;
-    cfg.renderer = o.renderer;
-    cfg.cache_mb = o.cache_mb;
-    cfg.data_dir = o.data_dir;
-    cfg.procedural = o.procedural;
-    cfg.max_sessions = n + 1;
-    cfg.max_messages_per_second = 10000;
-    Server server(cfg);
+    Server server(bench_server_config(o, n));
     server.start();
     std::vector<Sample> samples(n);
     std::vector<std::string> errors(n);

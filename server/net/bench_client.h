@@ -13,7 +13,9 @@
 #include <vector>
 
 #include "core/error.h"
+#include "net/bench.h"
 #include "net/protocol.h"
+#include "net/server.h"
 
 namespace gridleap::net::benchc {
 
@@ -122,5 +124,18 @@ inline std::string machine() {
   return model + ", " + std::to_string(cpus) + " logical CPUs";
 }
 
+
+// An in-process server for `sessions` bench clients on a free loopback port.
+inline ServerConfig bench_server_config(const ServeBenchOptions& o, int sessions) {
+  ServerConfig cfg;
+  cfg.port = 0;
+  cfg.renderer = o.renderer;
+  cfg.cache_mb = o.cache_mb;
+  cfg.data_dir = o.data_dir;
+  cfg.procedural = o.procedural;
+  cfg.max_sessions = sessions + 1;
+  cfg.max_messages_per_second = 10000;
+  return cfg;
+}
 
 }  // namespace gridleap::net::benchc

@@ -28,18 +28,6 @@ std::string utc_now() {
   return date;
 }
 
-ServerConfig server_config(const ServeBenchOptions& o, int sessions) {
-  ServerConfig cfg;
-  cfg.port = 0;
-  cfg.renderer = o.renderer;
-  cfg.cache_mb = o.cache_mb;
-  cfg.data_dir = o.data_dir;
-  cfg.procedural = o.procedural;
-  cfg.max_sessions = sessions + 1;
-  cfg.max_messages_per_second = 10000;
-  return cfg;
-}
-
 json header(const ServeBenchOptions& o) {
   return {{"bench", "serve"},
           {"scenario", o.scenario},
@@ -211,7 +199,7 @@ class PacedClient {
 json bench_interaction(const ServeBenchOptions& o) {
   if (o.updates < 1) throw UsageError("--updates: must be at least 1");
   if (o.interval_ms < 1) throw UsageError("--interval-ms: must be at least 1");
-  Server server(server_config(o, 1));
+  Server server(bench_server_config(o, 1));
   server.start();
   PacedClient c(server.port());
   c.send_now({{"type", "hello"}, {"protocol", 1}});
@@ -237,7 +225,7 @@ json bench_interaction(const ServeBenchOptions& o) {
 }
 
 json bench_second_session(const ServeBenchOptions& o) {
-  Server server(server_config(o, 2));
+  Server server(bench_server_config(o, 2));
   server.start();
   BenchClient a(server.port()), b(server.port());
   Sample sa, sb;
@@ -258,7 +246,7 @@ json bench_cold_neighbour(const ServeBenchOptions& o) {
   if (cold_id.rfind("procedural:", 0) == 0) cold_id = cold_id.substr(11, cold_id.find('?') - 11);
   ServeBenchOptions oc = o;
   oc.procedural.push_back(o.cold_dataset);
-  Server server(server_config(oc, 2));
+  Server server(bench_server_config(oc, 2));
   server.start();
   BenchClient warm(server.port());
   Sample sw;
