@@ -100,9 +100,11 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   load_coarsest();
   cache_seen_ = src_->cache_stats();
   // As many loaders as decode workers; at most a staging buffer's worth of loaded bricks, and
-  // 128, wait to be taken (host memory per session stays small beside the shared pool).
+  // 128, wait to be taken (host memory per session stays small beside the shared pool). Passes
+  // that wait for every brick (page_wait_ms < 0) take up to a staging buffer's worth at once.
+  size_t max_ready = cfg_.page_wait_ms < 0 ? pool_->staging_slots() : std::min<size_t>(pool_->staging_slots(), 128);
   pager_ = std::make_unique<Pager>([this](uint32_t i, LoadedBrick& out) { load_brick(i, out); }, workers_.size(),
-                                   std::min<size_t>(pool_->staging_slots(), 128));
+                                   max_ready);
   pager_seen_ = pager_->stats();
   {
     auto lk = pool_->lock();

@@ -119,6 +119,7 @@ TEST(Pager, AFailedLoadReachesTheCallerOnceAndTheOthersStillLoad) {
   } catch (const std::runtime_error& e) {
     EXPECT_STREQ(e.what(), "brick 3: corrupt chunk c/0/0/3");
   }
+  EXPECT_TRUE(p.wait_idle(2s));  // the error ended the first wait: the others may still load
   auto got = p.take(100);
   EXPECT_EQ(got.size(), 2u);
   EXPECT_FALSE(p.pending(3));  // may be asked for again
