@@ -33,6 +33,33 @@ struct Sample {
   uint64_t bricks_loaded = 0;  // summed over the stats messages read
 };
 
+// Reads one message of a bench stream: a frame (acked, its header in *h; true) or a text
+// (false; a stats message is counted into *s). Throws on the server's error message.
+inline bool read_message(websocket::stream<tcp::socket>& ws, beast::flat_buffer& buf, Sample* s, FrameHeader* h,
+                         bool* stats = nullptr) {
+  buf.consume(buf.size());
+  ws.read(buf);
+  if (stats) *stats = false;
+  if (!ws.got_binary()) {
+    auto j = json::parse(beast::buffers_to_string(buf.data()));
+    if (j.value("type", "") == "error") throw Error("bench serve: server error: " + j.dump());
+    if (j.value("type", "") == "stats") {
+      if (s) s->bricks_loaded += j.value("bricks_loaded", uint64_t(0));
+      if (stats) *stats = true;
+    }
+    return false;
+  }
+  std::string d = beast::buffers_to_string(buf.data());
+  *h = decode_frame(reinterpret_cast<const uint8_t*>(d.data()), d.size());
+  if (s) {
+    s->frames++;
+    s->bytes += d.size();
+  }
+  ws.text(true);
+  ws.write(asio::buffer(json{{"type", "ack"}, {"seq", h->seq}}.dump()));
+  return true;
+}
+
 class BenchClient {
  public:
   explicit BenchClient(uint16_t port) : ws_(ioc_) {
@@ -45,40 +72,17 @@ class BenchClient {
   }
   // Reads messages up to the next stats message (acking frames), counting it into s.
   void read_stats(Sample& s) {
-    for (;;) {
-      buf_.consume(buf_.size());
-      ws_.read(buf_);
-      if (ws_.got_binary()) {
-        std::string d = beast::buffers_to_string(buf_.data());
-        FrameHeader h = decode_frame(reinterpret_cast<const uint8_t*>(d.data()), d.size());
-        send({{"type", "ack"}, {"seq", h.seq}});
-        continue;
-      }
-      auto j = json::parse(beast::buffers_to_string(buf_.data()));
-      if (j.value("type", "") == "error") throw Error("bench serve: server error: " + j.dump());
-      if (j.value("type", "") == "stats") {
-        s.bricks_loaded += j.value("bricks_loaded", uint64_t(0));
-        return;
-      }
+    FrameHeader h;
+    bool stats = false;
+    while (read_message(ws_, buf_, &s, &h, &stats) || !stats) {
     }
   }
   // Reads until a frame with this input (and converged, if asked) arrives; acks every frame.
   void wait(uint32_t input, bool want_converged, Sample& s, double* first_ms, BenchClock::time_point t0) {
     bool first = false;
     for (;;) {
-      buf_.consume(buf_.size());
-      ws_.read(buf_);
-      if (!ws_.got_binary()) {
-        auto j = json::parse(beast::buffers_to_string(buf_.data()));
-        if (j.value("type", "") == "error") throw Error("bench serve: server error: " + j.dump());
-        if (j.value("type", "") == "stats") s.bricks_loaded += j.value("bricks_loaded", uint64_t(0));
-        continue;
-      }
-      std::string d = beast::buffers_to_string(buf_.data());
-      FrameHeader h = decode_frame(reinterpret_cast<const uint8_t*>(d.data()), d.size());
-      s.frames++;
-      s.bytes += d.size();
-      send({{"type", "ack"}, {"seq", h.seq}});
+      FrameHeader h;
+      if (!read_message(ws_, buf_, &s, &h)) continue;
       if (h.input != input) continue;
       double ms = std::chrono::duration<double, std::milli>(BenchClock::now() - t0).count();
       if (!first) {

@@ -69,18 +69,9 @@ class PacedClient {
   }
   // Reads (acking frames) until a converged frame of `input`.
   void wait_converged(uint32_t input) {
-    for (;;) {
-      buf_.consume(buf_.size());
-      ws_.read(buf_);
-      if (!ws_.got_binary()) {
-        auto j = json::parse(beast::buffers_to_string(buf_.data()));
-        if (j.value("type", "") == "error") throw Error("bench serve: server error: " + j.dump());
-        continue;
-      }
-      FrameHeader h = decode();
-      send_now({{"type", "ack"}, {"seq", h.seq}});
-      if (h.input == input && (h.flags & kFlagConverged)) return;
-    }
+    FrameHeader h;
+    for (;;)
+      if (read_message(ws_, buf_, nullptr, &h) && h.input == input && (h.flags & kFlagConverged)) return;
   }
 
   // Sends `n` moving camera updates `interval` apart (ids first_id..), camera(i) each; returns
