@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <ctime>
 #include <fstream>
 #include <thread>
@@ -40,31 +41,63 @@ double now_ms() {
 FrameRecord timed_frame(FrameRenderer& r, const Camera& cam, const TransferFunction& tf,
                         const FrameParams& p, std::vector<ImageRGBA>* pass_images) {
   FrameRecord rec;
-  double t0 = now_ms();
+  double t0 = now_ms(), copies = 0;
   r.begin_frame(cam, tf, p);
   while (rec.passes < p.max_passes) {
     PassStats ps;
     bool done = r.pass(&ps);
     ++rec.passes;
-    if (rec.passes == 1) rec.first_pass_ms = now_ms() - t0;
+    double end = now_ms();
+    rec.pass_end_ms.push_back(end - t0 - copies);
+    if (rec.passes == 1) rec.first_pass_ms = rec.pass_end_ms.back();
     rec.total.accumulate(ps);
     rec.per_pass.push_back(ps);
-    if (pass_images) pass_images->push_back(r.image());
+    if (pass_images) {
+      pass_images->push_back(r.image());
+      copies += now_ms() - end;
+    }
     if (done) {
       rec.converged = true;
       break;
     }
   }
-  rec.wall_ms = now_ms() - t0;
+  rec.wall_ms = now_ms() - t0 - copies;
+  // A preview pass never converges, and an engine without previews (the reference) converges
+  // in its first pass.
+  rec.preview = p.preview > 1 && rec.passes > 1;
   return rec;
+}
+
+void score_passes(FrameRecord& f, const std::vector<ImageRGBA>& pass_images) {
+  f.pass_psnr_db.clear();
+  for (const auto& img : pass_images) f.pass_psnr_db.push_back(psnr_rgb8_covered(img, pass_images.back()));
+}
+
+nlohmann::json db_json(double db) { return std::isfinite(db) ? nlohmann::json(db) : nlohmann::json("inf"); }
+
+double FrameRecord::full_size_ms() const {
+  size_t i = preview ? 1 : 0;
+  return i < pass_end_ms.size() ? pass_end_ms[i] : wall_ms;
+}
+
+double FrameRecord::within_db_ms(double db) const {
+  for (size_t i = 0; i < pass_psnr_db.size(); ++i)
+    if (pass_psnr_db[i] >= db) return pass_end_ms[i];
+  return -1;
 }
 
 nlohmann::json FrameRecord::to_json(bool with_passes) const {
   nlohmann::json j = {{"converged", converged}, {"passes", passes}, {"first_pass_ms", first_pass_ms},
-                      {"wall_ms", wall_ms}, {"total", total.to_json()}};
+                      {"full_size_ms", full_size_ms()}, {"wall_ms", wall_ms}, {"total", total.to_json()}};
+  if (!pass_psnr_db.empty()) j["within_30db_ms"] = within_db_ms(30);
   if (with_passes) {
     j["per_pass"] = nlohmann::json::array();
-    for (auto& p : per_pass) j["per_pass"].push_back(p.to_json());
+    for (size_t i = 0; i < per_pass.size(); ++i) {
+      auto pj = per_pass[i].to_json();
+      pj["end_ms"] = pass_end_ms[i];
+      if (i < pass_psnr_db.size()) pj["psnr_vs_converged_db"] = db_json(pass_psnr_db[i]);
+      j["per_pass"].push_back(pj);
+    }
   }
   return j;
 }
@@ -77,10 +110,14 @@ double median(std::vector<double> v) {
 }
 
 ScenarioResult run_scenario(FrameRenderer& r, const Scenario& s, const TransferFunction& tf,
-                            const FrameParams& p) {
+                            const FrameParams& p, bool score) {
   ScenarioResult res;
   res.name = s.name;
-  for (const auto& cam : s.cameras) res.frames.push_back(timed_frame(r, cam, tf, p));
+  for (const auto& cam : s.cameras) {
+    std::vector<ImageRGBA> imgs;
+    res.frames.push_back(timed_frame(r, cam, tf, p, score ? &imgs : nullptr));
+    if (score) score_passes(res.frames.back(), imgs);
+  }
   return res;
 }
 
@@ -88,7 +125,7 @@ nlohmann::json ScenarioResult::to_json(bool with_passes) const {
   nlohmann::json j;
   j["scenario"] = name;
   j["frames"] = nlohmann::json::array();
-  std::vector<double> wall, warm, passes;
+  std::vector<double> wall, warm, warm_full, passes;
   PassStats sum;
   uint64_t ws_max = 0, ws_bricks_max = 0;
   int converged = 0;
@@ -96,7 +133,7 @@ nlohmann::json ScenarioResult::to_json(bool with_passes) const {
     const auto& f = frames[i];
     j["frames"].push_back(f.to_json(with_passes));
     wall.push_back(f.wall_ms);
-    if (i > 0) warm.push_back(f.wall_ms);
+    if (i > 0) warm.push_back(f.wall_ms), warm_full.push_back(f.full_size_ms());
     passes.push_back(f.passes);
     sum.accumulate(f.total);
     ws_max = std::max(ws_max, f.total.working_set_bytes);
@@ -109,7 +146,9 @@ nlohmann::json ScenarioResult::to_json(bool with_passes) const {
       {"frames", frames.size()},
       {"converged_frames", converged},
       {"first_image_ms", frames.empty() ? 0 : frames[0].first_pass_ms},
+      {"first_full_size_ms", frames.empty() ? 0 : frames[0].full_size_ms()},
       {"first_converged_ms", frames.empty() ? 0 : frames[0].wall_ms},
+      {"median_warm_full_size_ms", median(warm_full)},
       {"median_frame_ms", median(wall)},
       {"median_warm_frame_ms", median(warm)},
       {"mean_frame_ms", frames.empty() ? 0 : total / frames.size()},
@@ -125,6 +164,12 @@ nlohmann::json ScenarioResult::to_json(bool with_passes) const {
       {"working_set_bytes_max", ws_max},
       {"working_set_bricks_max", ws_bricks_max},
       {"samples", sum.samples}};
+  if (!frames.empty() && !frames[0].pass_psnr_db.empty()) {
+    std::vector<double> w30;
+    for (size_t i = 1; i < frames.size(); ++i) w30.push_back(frames[i].within_db_ms(30));
+    j["summary"]["first_within_30db_ms"] = frames[0].within_db_ms(30);
+    j["summary"]["median_warm_within_30db_ms"] = median(w30);
+  }
   return j;
 }
 

@@ -29,24 +29,38 @@ Scenario zoom_scenario(int frames);
 struct FrameRecord {
   bool converged = false;
   int passes = 0;
+  bool preview = false;      // the first pass was a preview at 1/FrameParams::preview of the size
   double first_pass_ms = 0;  // begin_frame to the end of the first pass: the first whole image
   double wall_ms = 0;        // begin_frame to convergence
   PassStats total;           // summed over the frame's passes (working set: the max)
   std::vector<PassStats> per_pass;
+  std::vector<double> pass_end_ms;  // begin_frame to the end of each pass
+  // Each pass's picture against the frame's last (converged) one, over the pixels the volume
+  // covers (psnr_rgb8_covered); empty unless score_passes ran.
+  std::vector<double> pass_psnr_db;
+  double full_size_ms() const;  // end of the first pass at the frame's size (after the preview)
+  // End of the first pass within db of the last one; < 0 without scores.
+  double within_db_ms(double db) const;
   nlohmann::json to_json(bool with_passes) const;
 };
 
-// Renders one frame pass by pass. If pass_images is given, the picture after each pass is kept.
+// Renders one frame pass by pass. If pass_images is given, the picture after each pass is kept
+// (the copies are not counted in the frame's times).
 FrameRecord timed_frame(FrameRenderer& r, const Camera& cam, const TransferFunction& tf,
                         const FrameParams& p, std::vector<ImageRGBA>* pass_images = nullptr);
+// Fills f.pass_psnr_db from the pictures timed_frame kept.
+void score_passes(FrameRecord& f, const std::vector<ImageRGBA>& pass_images);
+// The dB figure of a JSON document: "inf" where the pictures are identical.
+nlohmann::json db_json(double db);
 
 struct ScenarioResult {
   std::string name;
   std::vector<FrameRecord> frames;
   nlohmann::json to_json(bool with_passes) const;  // frames and a summary
 };
+// score: keep each pass's picture and score it against the frame's last (score_passes).
 ScenarioResult run_scenario(FrameRenderer& r, const Scenario& s, const TransferFunction& tf,
-                            const FrameParams& p);
+                            const FrameParams& p, bool score = false);
 
 double median(std::vector<double> v);
 uint64_t peak_rss_bytes();  // getrusage(RUSAGE_SELF).ru_maxrss

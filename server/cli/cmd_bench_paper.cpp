@@ -238,17 +238,20 @@ nlohmann::json fig9(Ctx& c) {
     auto r = make_renderer(src, cfg);
     std::vector<ImageRGBA> imgs;
     FrameRecord f = timed_frame(*r, cam, default_tf(), p, &imgs);
-    nlohmann::json psnr = nlohmann::json::array(), dropped = nlohmann::json::array();
+    score_passes(f, imgs);
+    nlohmann::json psnr = nlohmann::json::array(), dropped = nlohmann::json::array(), ends = nlohmann::json::array();
     for (size_t i = 0; i < imgs.size(); ++i) {
-      double v = psnr_rgb8(imgs[i], imgs.back());
-      psnr.push_back(std::isfinite(v) ? nlohmann::json(v) : nlohmann::json("inf"));
+      psnr.push_back(db_json(f.pass_psnr_db[i]));
       dropped.push_back(f.per_pass[i].requests_dropped);
+      ends.push_back(f.pass_end_ms[i]);
     }
     rows.push_back({{"strategy", name}, {"hash_size", cfg.hash_size}, {"converged", f.converged}, {"passes", f.passes}, {"wall_ms", f.wall_ms},
-                    {"psnr_vs_converged", psnr}, {"requests_dropped", dropped}});
+                    {"psnr_vs_converged", psnr}, {"pass_end_ms", ends}, {"requests_dropped", dropped},
+                    {"within_30db_ms", f.within_db_ms(30)}});
   }
   return {{"study", "fig9"}, {"dataset", c.mandel},
-          {"what", "greedy vs global requests: passes to convergence, PSNR of each pass against the converged frame"},
+          {"what", "greedy vs global requests: passes to convergence, PSNR of each pass against the converged frame "
+                   "(over the pixels the volume covers)"},
           {"rows", rows}};
 }
 
@@ -265,6 +268,9 @@ nlohmann::json tf_change(Ctx& c) {
   log("tf_change warm");
   auto r = make_renderer(src, config(c, 32));
   FrameRecord a = timed_frame(*r, cam, default_tf(), c.p);
+  // The paper's baseline: the same camera and TF again on the warm renderer (its ~380 ms
+  // against ~2300 ms after the change).
+  FrameRecord unchanged = timed_frame(*r, cam, default_tf(), c.p);
   FrameRecord warm = timed_frame(*r, cam, tf_b(), c.p);
   log("tf_change cold");
   auto t0 = std::chrono::steady_clock::now();
@@ -273,9 +279,12 @@ nlohmann::json tf_change(Ctx& c) {
   double init = ms_since(t0);
   FrameRecord cold = timed_frame(*r2, cam, tf_b(), c.p);
   return {{"study", "tf_change"}, {"dataset", c.mandel}, {"tf_before", tf_digest(default_tf())}, {"tf_after", tf_digest(tf_b())},
-          {"first_tf", a.to_json(false)}, {"after_change", warm.to_json(false)}, {"cold_start", cold.to_json(false)},
-          {"cold_init_ms", init},
-          {"what", "time to convergence after a TF change (warm pool) against a cold start with the new TF"}};
+          {"first_tf", a.to_json(false)}, {"warm_unchanged", unchanged.to_json(false)},
+          {"after_change", warm.to_json(false)}, {"cold_start", cold.to_json(false)}, {"cold_init_ms", init},
+          {"change_over_unchanged", warm.wall_ms / std::max(unchanged.wall_ms, 1e-3)},
+          {"cold_over_change", (cold.wall_ms + init) / std::max(warm.wall_ms, 1e-3)},
+          {"what", "time to convergence after a TF change (warm pool) against the warm unchanged frame of the same "
+                   "camera and against a cold start with the new TF"}};
 }
 
 nlohmann::json hash_size(Ctx& c) {

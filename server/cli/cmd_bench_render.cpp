@@ -22,7 +22,7 @@ struct BenchRenderArgs {
   uint64_t pool_mb = 256, cache_mb = 1024;
   uint32_t hash_size = 4096;
   double step = 0.5, pixel_error = 1.0, ert = 0.99;
-  bool full_res = false, shading = false, per_pass = false;
+  bool full_res = false, shading = false, per_pass = false, pass_psnr = false;
   std::string mode = "dvr", iso, modes_json;  // rendering model sections 8-11
 };
 
@@ -59,6 +59,9 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
   sub->add_option("--modes-json", a->modes_json,
                   "render parameters of the modes as JSON (mode, iso, clip, crop, jitter, slice), e.g. a slice");
   sub->add_flag("--per-pass", a->per_pass, "include every pass's stats");
+  sub->add_flag("--pass-psnr", a->pass_psnr,
+                "score each pass's picture against its frame's converged one (covered pixels): times to 30 dB; "
+                "the pictures kept add to the peak RSS");
   sub->add_option("--first-image", a->first_image, "write the first frame's converged image here (PNG/EXR)");
   sub->add_option("--dump-raw", a->dump_raw, "write level 0 as raw (x fastest) and exit (for bench/peers)");
   sub->add_option("-o,--out", a->out, "write the JSON here instead of stdout");
@@ -132,7 +135,7 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
                      {"cache_mb", a->cache_mb}, {"hash_size", a->hash_size}, {"frames", a->frames},
                      {"step", a->step}, {"pixel_error", a->pixel_error}, {"ert", a->ert},
                      {"full_res", a->full_res}, {"shading", a->shading}, {"strategy", a->strategy},
-                     {"max_passes", a->max_passes}, {"preview", a->preview}, {"tf_digest", tf_digest(tf)},
+                     {"max_passes", a->max_passes}, {"preview", a->preview}, {"pass_psnr", a->pass_psnr}, {"tf_digest", tf_digest(tf)},
                      {"modes", mode_to_json(p.modes)}};
     out["open_ms"] = open_ms;
     out["renderer_init_ms"] = init_ms;
@@ -142,7 +145,7 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
     if (a->scenario != "rotation") scen.push_back(zoom_scenario(a->frames));
     bool all_converged = true;
     for (size_t s = 0; s < scen.size(); ++s) {
-      ScenarioResult res = run_scenario(*r, scen[s], tf, p);
+      ScenarioResult res = run_scenario(*r, scen[s], tf, p, a->pass_psnr);
       for (auto& f : res.frames) all_converged = all_converged && f.converged;
       out["scenarios"].push_back(res.to_json(a->per_pass));
       if (s == 0 && !a->first_image.empty()) {

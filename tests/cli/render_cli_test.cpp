@@ -190,3 +190,50 @@ TEST_F(RenderCli, BenchPaperTable1TakesDatasetsAndBricks) {
   EXPECT_EQ(r.rc, 2) << r.out;
   EXPECT_NE(r.out.find("--render-bricks: 48"), std::string::npos) << r.out;
 }
+
+// `bench render --pass-psnr`: each pass's time and its PSNR against the frame's converged
+// picture, and the times the peers bench compares (first full-size pass, first within 30 dB),
+// on the Vulkan engine with its preview (the reference engine converges in one pass).
+TEST_F(RenderCli, BenchRenderScoresEveryPass) {
+  fs::path out = dir / "bench.json";
+  Result r = run("bench render --source 'procedural:mandelbulb?size=64' --engine vulkan --size 64x48 --frames 2"
+                 " --scenario rotation --preview 4 --pool-mb 16 --pass-psnr --per-pass -o " + out.string());
+  ASSERT_EQ(r.rc, 0) << r.out;
+  std::ifstream in(out);
+  auto j = nlohmann::json::parse(in);
+  const auto& s = j["scenarios"][0];
+  for (const auto& f : s["frames"]) {
+    const auto& pp = f["per_pass"];
+    ASSERT_EQ(pp.size(), f["passes"].get<size_t>());
+    ASSERT_GE(pp.size(), 2u) << "a preview never converges";
+    EXPECT_EQ(pp.back()["psnr_vs_converged_db"], "inf");
+    EXPECT_TRUE(pp[0]["psnr_vs_converged_db"].is_number()) << pp[0].dump();
+    EXPECT_DOUBLE_EQ(f["first_pass_ms"].get<double>(), pp[0]["end_ms"].get<double>());
+    EXPECT_DOUBLE_EQ(f["full_size_ms"].get<double>(), pp[1]["end_ms"].get<double>());
+    double within = -1, last = 0;
+    for (const auto& p : pp) {
+      EXPECT_GE(p["end_ms"].get<double>(), last);
+      last = p["end_ms"].get<double>();
+      bool hit = p["psnr_vs_converged_db"] == "inf" || p["psnr_vs_converged_db"].get<double>() >= 30;
+      if (within < 0 && hit) within = last;
+    }
+    EXPECT_DOUBLE_EQ(f["within_30db_ms"].get<double>(), within);
+    EXPECT_LE(last, f["wall_ms"].get<double>());
+  }
+  EXPECT_DOUBLE_EQ(s["summary"]["first_within_30db_ms"].get<double>(), s["frames"][0]["within_30db_ms"].get<double>());
+  EXPECT_DOUBLE_EQ(s["summary"]["first_full_size_ms"].get<double>(), s["frames"][0]["full_size_ms"].get<double>());
+}
+
+// The TF-change study measures the change against the warm unchanged frame of the same camera.
+TEST_F(RenderCli, BenchPaperTfChangeHasWarmBaseline) {
+  fs::path out = dir / "paper";
+  Result r = run("bench paper --quick --engine reference --size 24x16 --only tf_change --out " + out.string());
+  ASSERT_EQ(r.rc, 0) << r.out;
+  std::ifstream f(out / "tf_change.json");
+  auto j = nlohmann::json::parse(f);
+  ASSERT_TRUE(j.contains("warm_unchanged")) << j.dump();
+  EXPECT_TRUE(j["warm_unchanged"]["converged"].get<bool>());
+  double unchanged = j["warm_unchanged"]["wall_ms"], change = j["after_change"]["wall_ms"];
+  EXPECT_NEAR(j["change_over_unchanged"].get<double>(), change / unchanged, 1e-9 * change / unchanged);
+  EXPECT_NE(j["tf_before"], j["tf_after"]);
+}
