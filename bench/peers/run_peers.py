@@ -4,10 +4,15 @@
   bench/peers/run_peers.py --gridleap build/rel/server/cli/gridleap \
       --source data/stores/mni152_t1.glstore --size 1920x1080 --frames 12 --reps 3
 
-Per renderer: time to the first image, median time per frame over a rotation, time to a
-converged frame, peak RSS, PSNR of frame 0 against gridleap's reference renderer (level 0,
-converged). The scene: the source's level 0 (dumped to raw by `gridleap bench render
---dump-raw`), gridleap's rotation cameras, the same TF, viewport and step.
+Per renderer, each time from the start of rendering (gridleap: renderer creation included):
+the first image (gridleap's preview), the first full-size image, the first image within 30 dB
+of the frame's converged one (PSNR over the pixels the volume covers, from a second gridleap
+run of frame 0 with `bench render --pass-psnr`, so that keeping the pass pictures costs the main
+run nothing), the converged frame; the median of the same frames on both sides (the rotation's
+frames after the first: warm), peak RSS, PSNR of frame 0 against gridleap's reference renderer
+(level 0, converged). Every VTK frame is whole and converged, so its first image is all four.
+The scene: the source's level 0 (dumped to raw by `gridleap bench render --dump-raw`),
+gridleap's rotation cameras, the same TF, viewport and step.
 """
 import argparse
 import json
@@ -115,16 +120,24 @@ def main():
                     r = {"renderer": name, "batch_frames": a.batch, "job_1_s": w1, "job_n_s": wn,
                          "median_frame_ms": 1000 * (wn - w1) / (a.batch - 1)}
                 elif name.startswith("gridleap"):
-                    j, wall = run_json([a.gridleap, "bench", "render", "--source", a.source, "--size", a.size,
-                                        "--engine", a.engine, "--frames", str(a.frames), "--scenario", "rotation",
-                                        "--step", str(a.step), "--preview", str(a.preview), "--pool-mb", str(a.pool_mb),
-                                        "--first-image", png] + tf_args)
+                    common = [a.gridleap, "bench", "render", "--source", a.source, "--size", a.size,
+                              "--engine", a.engine, "--scenario", "rotation", "--step", str(a.step),
+                              "--preview", str(a.preview), "--pool-mb", str(a.pool_mb)] + tf_args
+                    j, wall = run_json(common + ["--frames", str(a.frames), "--first-image", png])
                     s = j["scenarios"][0]["summary"]
-                    r = {"renderer": name, "first_image_ms": j["renderer_init_ms"] + s["first_image_ms"],
-                         "first_pass_ms": s["first_image_ms"], "renderer_init_ms": j["renderer_init_ms"],
-                         "converged_ms": s["first_converged_ms"], "median_frame_ms": s["median_frame_ms"],
+                    init = j["renderer_init_ms"]
+                    pj, _ = run_json(common + ["--frames", "1", "--pass-psnr", "--per-pass"])
+                    ps = pj["scenarios"][0]["summary"]
+                    f0 = pj["scenarios"][0]["frames"][0]
+                    r = {"renderer": name, "first_image_ms": init + s["first_image_ms"],
+                         "first_pass_ms": s["first_image_ms"], "renderer_init_ms": init,
+                         "first_full_size_ms": init + s["first_full_size_ms"],
+                         "first_within_30db_ms": pj["renderer_init_ms"] + ps["first_within_30db_ms"],
+                         "converged_ms": init + s["first_converged_ms"], "median_frame_ms": s["median_frame_ms"],
                          "median_warm_frame_ms": s["median_warm_frame_ms"], "peak_rss_mb": j["peak_rss_mb"],
-                         "all_converged": j["all_converged"], "machine": j["machine"]}
+                         "all_converged": j["all_converged"], "machine": j["machine"],
+                         "frame0_passes": [{"end_ms": p["end_ms"], "psnr_vs_converged_db": p["psnr_vs_converged_db"]}
+                                           for p in f0["per_pass"]]}
                 else:
                     j, wall = run_json([sys.executable, os.path.join(HERE, "vtk_render.py"), "--raw", raw,
                                         "--dims", *map(str, info["dims"]), "--dtype", info["dtype"],
@@ -132,6 +145,8 @@ def main():
                                         "--mapper", name[4:], "--size", a.size, "--frames", str(a.frames),
                                         "--step", str(a.step), "--png", png] + tf_args)
                     r = j
+                    # Every VTK frame is whole and converged: its first image is full size and final.
+                    r["first_full_size_ms"] = r["first_within_30db_ms"] = r["first_image_ms"]
                 r["psnr_vs_reference_db"] = scene.psnr_rgb8(png_rgb8(png), ref_img)
                 r["process_wall_s"] = wall
                 r["rep"] = rep
@@ -146,25 +161,30 @@ def main():
 
     summary = {}
     for name, rs in runs.items():
-        summary[name] = {k: med(rs, k) for k in ("first_image_ms", "median_frame_ms", "median_warm_frame_ms",
+        summary[name] = {k: med(rs, k) for k in ("first_image_ms", "first_full_size_ms", "first_within_30db_ms",
+                                                  "median_frame_ms", "median_warm_frame_ms",
                                                   "converged_ms", "peak_rss_mb", "psnr_vs_reference_db")}
         errs = [r["error"] for r in rs if "error" in r]
         if errs:
             summary[name]["error"] = errs[0]
     g = summary["gridleap-" + a.engine]
     ratios = {}
+    # VTK's time over gridleap's, each the same measure of the same frames (> 1: gridleap is faster).
     for name, s in summary.items():
-        if name.startswith("vtk") and s.get("median_frame_ms") and g.get("median_warm_frame_ms"):
+        if name.startswith("vtk") and s.get("median_warm_frame_ms") and g.get("median_warm_frame_ms"):
             ratios[name] = {
-                "warm_frame_speedup": s["median_frame_ms"] / g["median_warm_frame_ms"],
+                "warm_frame_speedup": s["median_warm_frame_ms"] / g["median_warm_frame_ms"],
                 "first_image_speedup": s["first_image_ms"] / g["first_image_ms"],
+                "first_full_size_speedup": s["first_full_size_ms"] / g["first_full_size_ms"],
+                "first_within_30db_speedup": s["first_within_30db_ms"] / g["first_within_30db_ms"],
                 "converged_frame_speedup": s["converged_ms"] / g["converged_ms"],
             }
     b = summary.get("gridleap-batch")
     if b and b.get("median_frame_ms"):
         for name, s in summary.items():
-            if name.startswith("vtk") and s.get("median_frame_ms"):
-                ratios.setdefault(name, {})["batch_frame_speedup"] = s["median_frame_ms"] / b["median_frame_ms"]
+            # The batch figure is the mean of frames 2..N (a job's time less a 1-frame job's): VTK's warm frames.
+            if name.startswith("vtk") and s.get("median_warm_frame_ms"):
+                ratios.setdefault(name, {})["batch_frame_speedup"] = s["median_warm_frame_ms"] / b["median_frame_ms"]
     out = {"bench": "peers", "source": a.source, "volume": info, "size": a.size, "frames": a.frames,
            "step": a.step, "reps": a.reps, "engine": a.engine, "preview": a.preview, "pool_mb": a.pool_mb, "reference_wall_s": ref_wall,
            "summary": summary, "ratios_vtk_over_gridleap": ratios, "runs": runs, "work": work}
