@@ -12,8 +12,19 @@ import sys
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import LogLocator, MaxNLocator, NullFormatter, ScalarFormatter  # noqa: E402
 
 MB = 1 << 20
+
+
+def plain_log(ax, axis="y"):
+    """Log scale with plain major labels and no minor labels (the 2×10^4 3×10^4 ... that overlap)."""
+    a = ax.yaxis if axis == "y" else ax.xaxis
+    a.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    f = ScalarFormatter()
+    f.set_scientific(False)
+    a.set_major_formatter(f)
+    a.set_minor_formatter(NullFormatter())
 
 
 def load(d, name):
@@ -55,19 +66,29 @@ def table1(j, out):
 
 
 def fig4(j, out):
+    # Raycasting dwarfs the other stages on lavapipe: the right panel shows those on their own.
     rows = j["rows"]
     stages = ["raycast", "readback", "io", "decompress", "upload", "classify"]
     labels = [f"{short(r['dataset'])}\n{r['mode']}" for r in rows]
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, axs = plt.subplots(1, 2, figsize=(12, 4.2))
     bottom = [0.0] * len(rows)
-    for s in stages:
+    for i, s in enumerate(stages):
         ys = [r["summary"]["stages_ms"][s] for r in rows]
-        ax.bar(range(len(rows)), ys, bottom=bottom, label=s)
+        axs[0].bar(range(len(rows)), ys, bottom=bottom, label=s, color=f"C{i}")
         bottom = [b + y for b, y in zip(bottom, ys)]
-    ax.set_xticks(range(len(rows)), labels)
-    ax.set_ylabel("ms over the rotation")
-    ax.set_title("Figure 4: time per stage, native (32 on disk) vs rebricked (256 → 32)")
-    ax.legend()
+    axs[0].set_xticks(range(len(rows)), labels, fontsize=8)
+    axs[0].set_ylabel("ms over the rotation")
+    axs[0].set_title("all stages")
+    axs[0].legend(fontsize=7)
+    w = 0.8 / (len(stages) - 1)
+    for i, s in enumerate(stages[1:], start=1):
+        ys = [r["summary"]["stages_ms"][s] for r in rows]
+        axs[1].bar([k + (i - 1) * w for k in range(len(rows))], ys, w, label=s, color=f"C{i}")
+    axs[1].set_xticks([k + w * (len(stages) - 2) / 2 for k in range(len(rows))], labels, fontsize=8)
+    axs[1].set_ylabel("ms over the rotation")
+    axs[1].set_title("the stages besides raycasting")
+    axs[1].legend(fontsize=7)
+    fig.suptitle("Figure 4: time per stage, native (32 on disk) vs rebricked (256 → 32)")
     fig.tight_layout()
     fig.savefig(out)
 
@@ -84,9 +105,12 @@ def fig5(j, out):
     data = {r["dataset"]: r["data_bytes"] for r in j["by_brick"]}
     for d, b in data.items():
         ax.axhline(b / MB, ls=":", c="grey")
-        ax.annotate(f"data {short(d)}", (ax.get_xlim()[0], b / MB), fontsize=7, color="grey")
+        ax.annotate(f"data {short(d)}", (0.01, b / MB), xycoords=("axes fraction", "data"), fontsize=7,
+                    color="grey", va="bottom")
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
+    plain_log(ax)
+    ax.set_xticks(sorted({r["brick"] for r in j["by_brick"]}), [str(b) for b in sorted({r["brick"] for r in j["by_brick"]})])
     ax.set_xlabel("render brick edge")
     ax.set_ylabel("working set, MiB (max over frames)")
     ax.legend(fontsize=7)
@@ -99,7 +123,11 @@ def fig5(j, out):
         ax.axhline(rs[0]["data_bytes"] / MB, ls=":", c="grey")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("screen pixels")
+    plain_log(ax)
+    scr = list(dict.fromkeys((r["pixels"], r["screen"]) for r in j["by_screen"] if "error" not in r))
+    ax.set_xticks([p for p, _ in scr], [s for _, s in scr])
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("screen")
     ax.set_ylabel("working set, MiB")
     ax.legend(fontsize=7)
     fig.suptitle("Figure 5: working set against brick size and screen size (dotted: data size)")
@@ -128,6 +156,7 @@ def fig6_8(j, out):
     axs[2].set_title("Figure 8: store build time")
     for ax in axs:
         ax.set_xscale("log", base=2)
+        ax.set_xticks(Bs, [str(b) for b in Bs])
         ax.set_xlabel("disk brick edge")
         ax.legend(fontsize=7)
     fig.tight_layout()
@@ -135,28 +164,49 @@ def fig6_8(j, out):
 
 
 def fig9(j, out):
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for r in j["rows"]:
-        ys = [60.0 if v == "inf" else v for v in r["psnr_vs_converged"]]
-        ax.plot(range(1, len(ys) + 1), ys, "o-", label=f"{r['strategy']} ({r['passes']} passes)")
+    # The converged pass equals itself (inf dB): drawn on a band above the finite values, so that
+    # it neither hides under them nor stretches the axis.
+    rows = j["rows"]
+    finite = [v for r in rows for v in r["psnr_vs_converged"] if v != "inf"]
+    top = (max(finite) if finite else 40) + 6
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    for i, r in enumerate(rows):
+        ys = [top if v == "inf" else v for v in r["psnr_vs_converged"]]
+        xs = list(range(1, len(ys) + 1))
+        c = f"C{i}"
+        ax.plot(xs, ys, "o-", c=c, label=f"{r['strategy']}: converged after pass {r['passes']}"
+                f"{'' if r['converged'] else ' (not converged)'}, {r['wall_ms'] / 1000:.1f} s")
+        conv = [x for x, v in zip(xs, r["psnr_vs_converged"]) if v == "inf"]
+        if conv:
+            ax.plot([conv[0]], [top], "*", ms=14, c=c)
+    ax.axhline(top - 3, c="grey", lw=0.6, ls=":")
+    ax.text(1, top - 2.6, "converged (identical to the final frame)", fontsize=8, color="grey")
+    ax.axhline(30, c="grey", lw=0.6, ls="--")
+    ax.set_ylim(min(finite + [30]) - 3, top + 3)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("pass")
-    ax.set_ylabel("PSNR against the converged frame, dB (60 = identical)")
-    ax.set_title("Figure 9: greedy vs global requests")
-    ax.legend()
+    ax.set_ylabel("PSNR vs converged frame, dB")
+    ax.set_title("Figure 9: greedy vs global requests (covered pixels)")
+    ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(out)
 
 
 def tf_change(j, out):
-    fig, ax = plt.subplots(figsize=(6, 4))
-    names = ["after TF change (warm)", "cold start"]
-    ms = [j["after_change"]["wall_ms"], j["cold_start"]["wall_ms"] + j["cold_init_ms"]]
-    passes = [j["after_change"]["passes"], j["cold_start"]["passes"]]
-    bars = ax.bar(names, ms)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    names = ["warm, TF unchanged", "warm, after TF change", "cold start, new TF"]
+    keys = ["warm_unchanged", "after_change", "cold_start"]
+    ms = [j[k]["wall_ms"] + (j["cold_init_ms"] if k == "cold_start" else 0) if k in j else 0 for k in keys]
+    passes = [j[k]["passes"] if k in j else 0 for k in keys]
+    bars = ax.bar(names, ms, color=["C2", "C0", "C1"])
     for b, p in zip(bars, passes):
         ax.annotate(f"{p} passes", (b.get_x() + b.get_width() / 2, b.get_height()), ha="center", va="bottom")
     ax.set_ylabel("ms to convergence")
-    ax.set_title("Transfer-function change against a cold start")
+    ax.set_ylim(0, max(ms) * 1.15)
+    if "change_over_unchanged" in j:
+        ax.set_title(f"Transfer-function change: {j['change_over_unchanged']:.1f}× the unchanged frame")
+    else:
+        ax.set_title("Transfer-function change")
     fig.tight_layout()
     fig.savefig(out)
 
@@ -167,6 +217,7 @@ def hash_size(j, out):
     hs = [r["hash_size"] for r in rows]
     ax.plot(hs, [r["requests_dropped"] for r in rows], "o-", label="requests dropped")
     ax.set_xscale("log", base=2)
+    ax.set_xticks(hs, [str(h) for h in hs])
     ax.set_xlabel("hash table entries")
     ax.set_ylabel("requests dropped (frame total)")
     ax2 = ax.twinx()
