@@ -29,6 +29,8 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME mutation_shaders
          COMMAND Python3::Interpreter ${GRIDLEAP_ROOT}/tests/mutation/run.py --build ${CMAKE_BINARY_DIR})
 set_tests_properties(mutation_shaders PROPERTIES TIMEOUT 900)
+# bench/record.py's table from a sample record (no bench is run).
+add_test(NAME bench_record COMMAND Python3::Interpreter ${GRIDLEAP_ROOT}/tests/bench/record_test.py)
 # The CLI tests write their bad inputs with the store's format libraries (libtiff, zlib) and
 # read the images the commands wrote with the image library.
 gridleap_test_dir(cli gridleap_core gridleap_store gridleap_image)
