@@ -27,7 +27,7 @@ VoxelFormat voxel_format(DType t);
 // that a trilinear sample is two loads, the records at z and z + 1: CPU drivers loop lane by
 // lane over every storage-buffer load at divergent addresses, and 8 loads a sample were the
 // largest cost of a pass. Records of all 8 corners (one load) were no faster and twice the
-// bytes (docs/bench/render.md). `bytes` is the value size (1, 2 or 4); out holds 4 S^3 values.
+// bytes (`git show c7eea3b:docs/bench/render.md`). `bytes` is the value size (1, 2 or 4); out holds 4 S^3 values.
 void expand_corners(size_t bytes, const void* in, int S, void* out);
 
 // Raw min and max of n values.

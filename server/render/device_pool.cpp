@@ -59,7 +59,7 @@ PoolRegistry g_pools;
 
 std::shared_ptr<DevicePool> DevicePool::shared(const std::shared_ptr<vk::Context>& ctx, DevicePoolSpec spec) {
   // CPU drivers filter textures in software, several times slower than reading a buffer
-  // (docs/bench/render.md): there the pool is a uniform texel buffer when it fits the device's
+  // (`git show c7eea3b:docs/bench/render.md`): there the pool is a uniform texel buffer when it fits the device's
   // texel limit (128 M texels on lavapipe: 512 MiB of uint8 records, against 128 MiB for a storage
   // buffer, and as fast). Its slots hold 2x2-corner records, so a budget holds 4x fewer bricks.
   bool fits = buffer_fits(*ctx, spec);

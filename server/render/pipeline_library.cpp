@@ -59,7 +59,7 @@ std::string pipeline_cache_path(const VkPhysicalDeviceProperties& props, uint64_
 VkDescriptorType PipelineLibrary::binding_type(uint32_t b) {
   // The TF is a uniform buffer: CPU drivers (lavapipe) gather uniform loads in straight-line
   // SIMD code but loop lane by lane over storage-buffer loads at divergent addresses
-  // (docs/bench/render.md: 1.45x per frame).
+  // (`git show c7eea3b:docs/bench/render.md`: 1.45x per frame).
   switch (b) {
     case BIND_FRAME:
     case BIND_TF: return VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER;
@@ -155,7 +155,7 @@ uint64_t PipelineLibrary::compiled() const {
 // One pipeline per combination of specialisation constants, made when first needed: the frame
 // flags are one, so code a frame never runs is compiled out. CPU drivers (lavapipe) execute
 // both sides of a divergent branch with lanes masked off; the shading gradient alone, run
-// masked for every sample of an unshaded frame, cost 2.5x (docs/bench/render.md).
+// masked for every sample of an unshaded frame, cost 2.5x (`git show c7eea3b:docs/bench/render.md`).
 VkPipeline PipelineLibrary::get(const PipelineKey& k) {
   {
     std::unique_lock<std::mutex> lk(mu_);

@@ -5,7 +5,7 @@
 // then starts at the first sample past its tile's start and stops at its end; everything it skips
 // lies in empty bricks or empty cells, which it would have leapt over sample by sample (proxy
 // geometry for empty-space skipping, as GPU raycasters rasterise bounding boxes; here it spares
-// CPU drivers the leaps, which cost them as much as samples: docs/bench/render.md).
+// CPU drivers the leaps, which cost them as much as samples: `git show c7eea3b:docs/bench/render.md`).
 #pragma once
 
 #include <array>
