@@ -200,7 +200,8 @@ def tf_change(j, out):
     passes = [j[k]["passes"] if k in j else 0 for k in keys]
     bars = ax.bar(names, ms, color=["C2", "C0", "C1"])
     for b, p in zip(bars, passes):
-        ax.annotate(f"{p} passes", (b.get_x() + b.get_width() / 2, b.get_height()), ha="center", va="bottom")
+        ax.annotate(f"{p} pass{'' if p == 1 else 'es'}", (b.get_x() + b.get_width() / 2, b.get_height()),
+                    ha="center", va="bottom")
     ax.set_ylabel("ms to convergence")
     ax.set_ylim(0, max(ms) * 1.15)
     if "change_over_unchanged" in j:
@@ -227,8 +228,15 @@ def hash_size(j, out):
     if drops and max(drops) > 20 * min(drops):  # passes fall as 1/size: a straight line on log axes
         ax.set_yscale("log")
         ax2.set_yscale("log")
+        plain_log(ax2)
+    for r in rows:  # no point on a log axis for none dropped
+        if r["requests_dropped"] == 0:
+            ax.annotate("0 dropped", (r["hash_size"], ax.get_ylim()[0]), xytext=(0, 6), textcoords="offset points",
+                        ha="center", fontsize=7, color="C0")
     ax.set_title("Hash-table size")
-    fig.legend(loc="center right")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(out)
 

@@ -57,6 +57,11 @@ BENCHES = {
     "paper": ("quick", [["{G}", "bench", "paper", "--quick", "--engine", "vulkan", "--mni", MNI,
                          "--out", "docs/bench/data/paper"],
                         ["{PY3}", "bench/plot.py", "docs/bench/data/paper", "--png", "docs/bench/img"]]),
+    # Figure 9 and the TF change on the Mandelbulb 1024^3 (the paper's smallest), where they take
+    # passes enough to compare; minutes on lavapipe.
+    "paper_640": ("slow", [["{G}", "bench", "paper", "--engine", "vulkan", "--size", "640x360", "--frames", "4",
+                            "--only", "fig9,tf_change", "--mni", MNI, "--out", "docs/bench/data/paper-640x360"],
+                           ["{PY3}", "bench/plot.py", "docs/bench/data/paper-640x360", "--png", "docs/bench/img/640x360"]]),
     "serve_interaction": ("serve", [serve("--scenario", "interaction", "--size", "1280x720", "--updates", "20")]),
     "serve_second_session": ("serve", [serve("--scenario", "second-session", "--size", "960x540")] * 3),
     "serve_cold_neighbour": ("serve", [serve("--scenario", "cold-neighbour", "--size", "960x540", "--updates", "20")]),
@@ -123,30 +128,50 @@ def rows_import_mni(res):
 def rows_paper(res):
     st = {s["study"]: s for s in res[0] if isinstance(s, dict) and "study" in s}
     out = []
+
+    def at(study):
+        c = study.get("config", {})
+        return f"({'`--quick`, ' if c.get('quick') else ''}{c.get('size', '?')}, {c.get('frames', '?')}-frame rotations)"
+
+    def ds(study):
+        return short_source(study.get("dataset", "?"))
     if "table1" in st:
         t = [r for r in st["table1"]["rows"] if "summary" in r]
-        out.append(row("paper Table 1 (`--quick`, 320×180, 4-frame rotation): median frame per dataset and render brick",
-                       "; ".join(f"{os.path.basename(r['dataset']).replace('procedural:', '')} b{r['brick']} "
-                                 f"{ms(r['summary']['median_frame_ms'])}" for r in t)))
+        out.append(row(f"paper Table 1 {at(st['table1'])}: median frame per dataset and render brick",
+                       "; ".join(f"{short_source(r['dataset'])} b{r['brick']} {ms(r['summary']['median_frame_ms'])}" for r in t)))
     if "fig4" in st:
-        out.append(row("paper Fig 4 (`--quick`): host cache misses over a rotation, native (32 on disk) vs rebricked (256 → 32)",
-                       "; ".join(f"{r['dataset']} {r['mode']} {r['cache']['misses']}" for r in st["fig4"]["rows"])))
+        out.append(row(f"paper Fig 4 {at(st['fig4'])}: host cache misses over a rotation, native (32 on disk) vs "
+                       "rebricked (256 → 32)",
+                       "; ".join(f"{short_source(r['dataset'])} {r['mode']} {r['cache']['misses']}" for r in st["fig4"]["rows"])))
+    if "fig5" in st:
+        rot = [r for r in st["fig5"]["by_brick"] if r.get("scenario") == "rotation" and "error" not in r]
+        out.append(row(f"paper Fig 5 {at(st['fig5'])}: working set (max over a rotation) against render brick",
+                       "; ".join(f"{short_source(r['dataset'])} b{r['brick']} {r['working_set_bytes_max'] / 2**20:.1f} MiB"
+                                 f" (data {r['data_bytes'] / 2**20:.0f} MiB)" for r in rot)))
     if "fig9" in st:
-        out.append(row("paper Fig 9 (`--quick`): greedy vs global, 128-entry hash table, cold frame",
-                       "; ".join(f"{r['strategy']} {r['passes']} passes, {ms(r['wall_ms'])}" for r in st["fig9"]["rows"])))
+        out.append(row(f"paper Fig 9 {at(st['fig9'])}, {ds(st['fig9'])}: greedy vs global, 128-entry hash table, one cold "
+                       "frame: passes and time to converge, time to 30 dB",
+                       "; ".join(f"{r['strategy']} {r['passes']} passes, {ms(r['wall_ms'])}"
+                                 + (f", 30 dB at {ms(r['within_30db_ms'])}" if r.get("within_30db_ms", -1) >= 0 else "")
+                                 for r in st["fig9"]["rows"])))
     if "tf_change" in st:
         t = st["tf_change"]
         if "warm_unchanged" in t:
-            out.append(row("paper TF change (`--quick`): converged frame after a TF change vs the warm unchanged frame "
-                           "of the same camera (paper: ~6× on RMI) and vs a cold start with the new TF",
+            out.append(row(f"paper TF change {at(t)}, {ds(t)}: converged frame after a TF change vs the warm unchanged "
+                           "frame of the same camera (the paper: ~6× on the RMI) and vs a cold start with the new TF",
                            f"unchanged {ms(t['warm_unchanged']['wall_ms'])} ({t['warm_unchanged']['passes']} passes), "
                            f"after the change {ms(t['after_change']['wall_ms'])} ({t['after_change']['passes']}): "
                            f"**{ratio(t['change_over_unchanged'])}**; cold start "
-                           f"{ms(t['cold_start']['wall_ms'] + t['cold_init_ms'])} ({ratio(t['cold_over_change'])} the change)"))
+                           f"{ms(t['cold_start']['wall_ms'] + t['cold_init_ms'])} ({t['cold_start']['passes']}), "
+                           f"{ratio(t['cold_over_change'])} the change's time"))
     if "hash_size" in st:
-        out.append(row("paper hash-table size (`--quick`): passes of a cold frame against entries",
-                       ", ".join(f"{r['passes']} ({r['hash_size']})" for r in st["hash_size"]["rows"])))
+        out.append(row(f"paper hash-table size {at(st['hash_size'])}, {ds(st['hash_size'])}: passes of a cold frame "
+                       "(entries)", ", ".join(f"{r['passes']} ({r['hash_size']})" for r in st["hash_size"]["rows"])))
     return out
+
+
+def short_source(spec):
+    return os.path.basename(spec).replace("procedural:", "").replace("?size=", " ").replace(".glstore", "")
 
 
 def rows_peers(res):
@@ -297,6 +322,7 @@ def rows_zarr(res):
 
 
 ROWS = {"import_synthetic": rows_import_synthetic, "import_mni": rows_import_mni, "paper": rows_paper,
+        "paper_640": rows_paper,
         "serve_interaction": rows_serve_interaction, "serve_second_session": rows_serve_second,
         "serve_cold_neighbour": rows_serve_neighbour, "serve_memory": rows_serve_memory,
         "serve_cold_first": rows_serve_cold_first, "overlap": rows_overlap, "http_cold": rows_http_cold,
@@ -447,6 +473,8 @@ def run_bench(name, args, log):
         entry["commands"].append(shown_command(argv, args))
         argv = [subst.get(a, a) for a in argv]
         result, wall, rss = run_measured(argv, log)
+        if isinstance(result, list) and result and all(isinstance(r, dict) and "file" in r for r in result):
+            result = [load_json(os.path.join(ROOT, r["file"])) for r in result]  # bench paper: a file per study
         entry["results"].append(result)
         entry["runs"].append({"wall_s": round(wall, 3), "peak_rss_mb": rss})
     entry["seconds"] = round(time.perf_counter() - t0, 1)
@@ -493,6 +521,11 @@ def expand(only):
         else:
             sys.exit(f"record.py: --only: '{n}' is neither a bench nor a group (--list shows them)")
     return list(dict.fromkeys(names))
+
+
+def load_json(path):
+    with open(path) as f:
+        return json.load(f)
 
 
 def load_record(path):
