@@ -165,29 +165,36 @@ def fig6_8(j, out):
 
 def fig9(j, out):
     # The converged pass equals itself (inf dB): drawn on a band above the finite values, so that
-    # it neither hides under them nor stretches the axis.
+    # it neither hides under them nor stretches the axis. Passes differ in cost, so the same
+    # curves are drawn against time as well.
     rows = j["rows"]
     finite = [v for r in rows for v in r["psnr_vs_converged"] if v != "inf"]
     top = (max(finite) if finite else 40) + 6
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    for i, r in enumerate(rows):
-        ys = [top if v == "inf" else v for v in r["psnr_vs_converged"]]
-        xs = list(range(1, len(ys) + 1))
-        c = f"C{i}"
-        ax.plot(xs, ys, "o-", c=c, label=f"{r['strategy']}: converged after pass {r['passes']}"
-                f"{'' if r['converged'] else ' (not converged)'}, {r['wall_ms'] / 1000:.1f} s")
-        conv = [x for x, v in zip(xs, r["psnr_vs_converged"]) if v == "inf"]
-        if conv:
-            ax.plot([conv[0]], [top], "*", ms=14, c=c)
-    ax.axhline(top - 3, c="grey", lw=0.6, ls=":")
-    ax.text(1, top - 2.6, "converged (identical to the final frame)", fontsize=8, color="grey")
-    ax.axhline(30, c="grey", lw=0.6, ls="--")
-    ax.set_ylim(min(finite + [30]) - 3, top + 3)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("pass")
-    ax.set_ylabel("PSNR vs converged frame, dB")
-    ax.set_title("Figure 9: greedy vs global requests (covered pixels)")
-    ax.legend(fontsize=8, loc="lower right")
+    timed = all("pass_end_ms" in r for r in rows)
+    fig, axs = plt.subplots(1, 2 if timed else 1, figsize=(12 if timed else 7.5, 4.2), squeeze=False)
+    for ai, ax in enumerate(axs[0]):
+        for i, r in enumerate(rows):
+            ys = [top if v == "inf" else v for v in r["psnr_vs_converged"]]
+            xs = [t / 1000 for t in r["pass_end_ms"]] if ai == 1 else list(range(1, len(ys) + 1))
+            c = f"C{i}"
+            ax.plot(xs, ys, "o-", ms=3, c=c, label=f"{r['strategy']}: converged after pass {r['passes']}"
+                    f"{'' if r['converged'] else ' (not converged)'}, {r['wall_ms'] / 1000:.1f} s")
+            conv = [x for x, v in zip(xs, r["psnr_vs_converged"]) if v == "inf"]
+            if conv:
+                ax.plot([conv[0]], [top], "*", ms=14, c=c)
+        ax.axhline(top - 3, c="grey", lw=0.6, ls=":")
+        ax.text(0.02, top - 2.6, "converged (identical to the final frame)", fontsize=8, color="grey",
+                transform=ax.get_yaxis_transform())
+        ax.axhline(30, c="grey", lw=0.6, ls="--")
+        ax.set_ylim(min(finite + [30]) - 3, top + 3)
+        ax.set_ylabel("PSNR vs converged frame, dB")
+        if ai == 0:
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+            ax.set_xlabel("pass")
+            ax.legend(fontsize=8, loc="lower right")
+        else:
+            ax.set_xlabel("seconds since the frame began")
+    fig.suptitle(f"Figure 9: greedy vs global requests, {short(j.get('dataset', ''))} (covered pixels)")
     fig.tight_layout()
     fig.savefig(out)
 

@@ -71,7 +71,7 @@ BENCHES = {
                                     "--dataset", "mni152_t1", "--size", "1920x1080", "--reps", "3"]]),
     "overlap": ("quick", [["{G}", "render", MNI, "-o", "{TMP}/cold.png", "--size", "1920x1080", "--stats", "{OUT}"]] * 3),
     "http_cold": ("quick", [["{PY3}", "bench/http_cold.py", "--gridleap", "{G}", "--store", MNI, "--size", "1920x1080",
-                             "--delay-ms", "20", "--frames", "3"]]),
+                             "--delay-ms", "20", "--frames", "6"]]),
     "modes": ("quick", [MODE_BASE, MODE_BASE + ["--mode", "iso", "--iso", "80"], MODE_BASE + ["--mode", "mip"],
                         ["{G}", "bench", "render", "--source", MNI, "--size", "512x512", "--engine", "vulkan",
                          "--frames", "6", "--scenario", "rotation", "--step", "0.5", "--preview", "0", "--pool-mb", "64",
@@ -406,9 +406,10 @@ def git(*args):
 
 
 def commit_state():
+    """HEAD, and the tracked files outside docs/ that differ from it (the run is then +dirty)."""
     head = git("rev-parse", "--short", "HEAD")
     changed = [l[3:] for l in git("status", "--porcelain", "--untracked-files=no").splitlines()]
-    return head, any(not p.startswith("docs/") for p in changed)
+    return head, [p for p in changed if not p.startswith("docs/")]
 
 
 def machine():
@@ -464,8 +465,8 @@ def run_bench(name, args, log):
     group, commands = BENCHES[name]
     subst = {"{G}": args.gridleap, "{PY}": args.python, "{PY3}": sys.executable}
     entry = {"commands": [], "results": [], "runs": []}
-    head, dirty = commit_state()
-    entry.update(commit=head, dirty=dirty, machine=machine(),
+    head, changed = commit_state()
+    entry.update(commit=head, dirty=bool(changed), changed=changed, machine=machine(),
                  date=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%MZ"))
     load0 = os.getloadavg()
     t0 = time.perf_counter()
