@@ -551,6 +551,8 @@ def import_row(spec, commits, log):
             res = json.load(f)
     except (OSError, json.JSONDecodeError) as e:
         sys.exit(f"record.py: --import-row {name}: {path}: {e}")
+    if not isinstance(res, dict):
+        sys.exit(f"record.py: --import-row {name}: {path}: not a JSON object")
     head, _ = commit_state()
     m = machine()
     mtime = datetime.datetime.fromtimestamp(os.path.getmtime(path), datetime.timezone.utc)

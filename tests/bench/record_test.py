@@ -105,6 +105,31 @@ class RecordTable(unittest.TestCase):
             self.assertNotEqual(p.returncode, 0)
             self.assertIn("r.json: not valid JSON", p.stderr)
 
+    def test_import_row_takes_another_run(self):
+        zarr = {"source": "procedural:mandelbulb?size=2048 -> OME-Zarr v3", "frame": "1920x1080",
+                "all_converged": True, "passes": 9.0, "first_converged_ms": 61000.0,
+                "transport": {"requests": 3000, "bytes": 90e6}, "peak_rss_mb": 1500.0,
+                "export": {"seconds": 2100.0, "reused": False}, "commit": "eeeeeee"}
+        with tempfile.TemporaryDirectory() as d:
+            rec, md, run = (os.path.join(d, n) for n in ("r.json", "b.md", "run.json"))
+            spit(run, json.dumps(zarr))
+            spit(md, f"{record.BEGIN}\n{record.END}\n")
+            script = os.path.join(ROOT, "bench", "record.py")
+            p = subprocess.run([sys.executable, script, "--gridleap", "/bin/true", "--only", "",
+                                "--import-row", f"zarr_scale={run}", "--out", rec, "--table", md],
+                               capture_output=True, text=True)
+            self.assertEqual(p.returncode, 0, p.stderr)
+            line = next(l for l in slurp(md).splitlines() if l.startswith("| OME-Zarr"))
+            self.assertIn("peak RSS 1500 MiB", line)
+            self.assertIn("| met |", line)
+            self.assertIn("eeeeeee, imported", line)
+            self.assertEqual(json.loads(slurp(rec))["benches"]["zarr_scale"]["imported"], run)
+            p = subprocess.run([sys.executable, script, "--gridleap", "/bin/true", "--only", "",
+                                "--import-row", f"nosuch={run}", "--out", rec, "--table", md],
+                               capture_output=True, text=True)
+            self.assertNotEqual(p.returncode, 0)
+            self.assertIn("is not NAME=PATH", p.stderr)
+
     def test_groups(self):
         self.assertEqual(record.expand("serve"), record.GROUPS["serve"])
         self.assertNotIn("peers", record.expand("quick"))
