@@ -97,6 +97,10 @@ def ms(v):
     return f"{v / 1000:.2f} s" if v >= 10000 else f"{v:.0f} ms"
 
 
+def passes(n):
+    return f"{n} pass" + ("" if n == 1 else "es")
+
+
 def ratio(v):
     return f"{v:.2f}×"
 
@@ -149,20 +153,24 @@ def rows_paper(res):
                        "; ".join(f"{short_source(r['dataset'])} b{r['brick']} {r['working_set_bytes_max'] / 2**20:.1f} MiB"
                                  f" (data {r['data_bytes'] / 2**20:.0f} MiB)" for r in rot)))
     if "fig9" in st:
+        def reach(r, db):
+            for i, v in enumerate(r["psnr_vs_converged"]):
+                if v == "inf" or v >= db:
+                    return f", {db} dB after pass {i + 1} ({ms(r['pass_end_ms'][i])})" if "pass_end_ms" in r else ""
+            return ""
         out.append(row(f"paper Fig 9 {at(st['fig9'])}, {ds(st['fig9'])}: greedy vs global, 128-entry hash table, one cold "
-                       "frame: passes and time to converge, time to 30 dB",
-                       "; ".join(f"{r['strategy']} {r['passes']} passes, {ms(r['wall_ms'])}"
-                                 + (f", 30 dB at {ms(r['within_30db_ms'])}" if r.get("within_30db_ms", -1) >= 0 else "")
+                       "frame: passes and time to converge, first pass at 40 dB of the converged picture",
+                       "; ".join(f"{r['strategy']} {r['passes']} passes, {ms(r['wall_ms'])}{reach(r, 40)}"
                                  for r in st["fig9"]["rows"])))
     if "tf_change" in st:
         t = st["tf_change"]
         if "warm_unchanged" in t:
             out.append(row(f"paper TF change {at(t)}, {ds(t)}: converged frame after a TF change vs the warm unchanged "
                            "frame of the same camera (the paper: ~6× on the RMI) and vs a cold start with the new TF",
-                           f"unchanged {ms(t['warm_unchanged']['wall_ms'])} ({t['warm_unchanged']['passes']} passes), "
-                           f"after the change {ms(t['after_change']['wall_ms'])} ({t['after_change']['passes']}): "
+                           f"unchanged {ms(t['warm_unchanged']['wall_ms'])} ({passes(t['warm_unchanged']['passes'])}), "
+                           f"after the change {ms(t['after_change']['wall_ms'])} ({passes(t['after_change']['passes'])}): "
                            f"**{ratio(t['change_over_unchanged'])}**; cold start "
-                           f"{ms(t['cold_start']['wall_ms'] + t['cold_init_ms'])} ({t['cold_start']['passes']}), "
+                           f"{ms(t['cold_start']['wall_ms'] + t['cold_init_ms'])} ({passes(t['cold_start']['passes'])}), "
                            f"{ratio(t['cold_over_change'])} the change's time"))
     if "hash_size" in st:
         out.append(row(f"paper hash-table size {at(st['hash_size'])}, {ds(st['hash_size'])}: passes of a cold frame "
@@ -189,7 +197,8 @@ def rows_peers(res):
                        + f"; PSNR vs the reference renderer {g['psnr_vs_reference_db']:.1f} dB",
                        "≥ 2× VTK fixed-point", w >= 2))
         fi = qf["first_image_speedup"]
-        out.append(row("peers, same run: time to the first image (gridleap: the 1/8 preview; times include renderer creation)",
+        out.append(row("peers, same run: time to the first image (gridleap: renderer creation and the 1/8 preview; VTK: its first "
+                       "Render(), set-up included)",
                        f"gridleap {ms(g['first_image_ms'])}, VTK fixed-point {ms(f['first_image_ms'])}: **{ratio(fi)} sooner**",
                        "≥ 10× sooner", fi >= 10))
         out.append(row("peers, same run: first full-size image / first within 30 dB of the converged frame "
