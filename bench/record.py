@@ -216,11 +216,12 @@ def rows_peers(res):
 
 
 def rows_scale(edge):
-    def rows(res):
+    def rows(res, runs):
         j = res[0]
         f = j["scenarios"][0]["frames"][0]
+        cpu = f" ({runs[0]['cpu_s']:.0f} CPU s in all)" if runs and "cpu_s" in runs[0] else ""
         fig = (f"{'converged' if f['converged'] else 'NOT converged'} in {f['passes']} passes, "
-               f"{f['wall_ms'] / 1000:.1f} s, working set {f['total']['working_set_bytes'] / 2**20:.0f} MiB, "
+               f"{f['wall_ms'] / 1000:.1f} s{cpu}, working set {f['total']['working_set_bytes'] / 2**20:.0f} MiB, "
                f"**peak RSS {j['peak_rss_mb']:.0f} MiB**")
         what = f"Mandelbulb {edge}³ ({j['source']['virtual_bytes'] / 2**30:.0f} GiB virtual), cold 1080p frame"
         if edge == 8192:
@@ -337,7 +338,7 @@ ROWS = {"import_synthetic": rows_import_synthetic, "import_mni": rows_import_mni
         "serve_cold_first": rows_serve_cold_first, "overlap": rows_overlap, "http_cold": rows_http_cold,
         "modes": rows_modes, "soak": rows_soak, "peers": rows_peers, "scale_8192": rows_scale(8192),
         "scale_1024": rows_scale(1024), "zarr_scale": rows_zarr}
-ROWS_WANT_RUNS = {"serve_memory"}  # rows from the processes' figures (peak RSS), not only their JSON
+ROWS_WANT_RUNS = {"serve_memory", "scale_8192", "scale_1024"}  # rows from the processes' figures (peak RSS), not only their JSON
 
 
 def bench_rows(name, entry):
@@ -482,11 +483,11 @@ def run_bench(name, args, log):
     for argv in commands:
         entry["commands"].append(shown_command(argv, args))
         argv = [subst.get(a, a) for a in argv]
-        result, wall, rss = run_measured(argv, log)
+        result, wall, rss, cpu = run_measured(argv, log)
         if isinstance(result, list) and result and all(isinstance(r, dict) and "file" in r for r in result):
             result = [load_json(os.path.join(ROOT, r["file"])) for r in result]  # bench paper: a file per study
         entry["results"].append(result)
-        entry["runs"].append({"wall_s": round(wall, 3), "peak_rss_mb": rss})
+        entry["runs"].append({"wall_s": round(wall, 3), "cpu_s": cpu, "peak_rss_mb": rss})
     entry["seconds"] = round(time.perf_counter() - t0, 1)
     entry["load_avg"] = [list(load0), list(os.getloadavg())]
     return entry
@@ -514,8 +515,9 @@ def run_measured(argv, log):
     msg = json.loads(data) if data else {"error": f"the runner's child died (status {status})"}
     if "error" in msg:
         raise RuntimeError(msg["error"])
-    # ru_maxrss of the fork covers its waited-for children: the command (and its helpers).
-    return msg["result"], msg["wall"], round(ru.ru_maxrss / 1024, 1)
+    # The fork's rusage covers its waited-for children, the command and its helpers: their peak
+    # RSS, and their CPU time (on a shared box less sensitive to the load than the wall time).
+    return msg["result"], msg["wall"], round(ru.ru_maxrss / 1024, 1), round(ru.ru_utime + ru.ru_stime, 2)
 
 
 def expand(only):
