@@ -412,13 +412,14 @@ def atomic_write(path, text):
 # --- running -----------------------------------------------------------------------------------
 
 def git(*args):
-    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=True).stdout
 
 
 def commit_state():
     """HEAD, and the tracked files outside docs/ that differ from it (the run is then +dirty)."""
-    head = git("rev-parse", "--short", "HEAD")
-    changed = [l[3:] for l in git("status", "--porcelain", "--untracked-files=no").splitlines()]
+    head = git("rev-parse", "--short", "HEAD").strip()
+    # Porcelain lines are "XY PATH": the status columns may be blank, so the output is not stripped.
+    changed = [l[3:] for l in git("status", "--porcelain", "--untracked-files=no").splitlines() if l.strip()]
     return head, [p for p in changed if not p.startswith("docs/")]
 
 
