@@ -7,8 +7,8 @@ table of current figures from that record.
   bench/record.py --table-only            # the table again from the record, nothing run
 
 NAMES: comma-separated benches or groups (`bench/record.py --list`): `quick` (every bench but
-the slow ones, minutes), `slow` (the VTK peers, the 8192^3 and 1024^3 scale lines), `serve`
-(the stream-session benches), `all`. Each bench runs its commands under `nice -n 10`, one after
+the slow ones, minutes), `slow` (the VTK peers, Fig 9 and the TF change at 1024^3, the 8192^3
+and 1024^3 scale lines), `serve` (the stream-session benches), `all`. Each bench runs its commands under `nice -n 10`, one after
 another, and its entry in the record holds the commands, their JSON, the date, the machine,
 the load average before and after, and the commit (with `dirty` when tracked files outside
 docs/ differ from it). A bench not run keeps its entry: every row of the table names the run
