@@ -406,6 +406,7 @@ def atomic_write(path, text):
     fd, tmp = tempfile.mkstemp(dir=d, prefix=".record-")
     with os.fdopen(fd, "w") as f:
         f.write(text)
+    os.chmod(tmp, os.stat(path).st_mode & 0o777 if os.path.exists(path) else 0o644)  # mkstemp makes 0600
     os.replace(tmp, path)
 
 
