@@ -220,8 +220,10 @@ def rows_scale(edge):
         j = res[0]
         f = j["scenarios"][0]["frames"][0]
         cpu = f" ({runs[0]['cpu_s']:.0f} CPU s in all)" if runs and "cpu_s" in runs[0] else ""
+        sm = j["scenarios"][0]["summary"]
         fig = (f"{'converged' if f['converged'] else 'NOT converged'} in {f['passes']} passes, "
-               f"{f['wall_ms'] / 1000:.1f} s{cpu}, working set {f['total']['working_set_bytes'] / 2**20:.0f} MiB, "
+               f"{f['wall_ms'] / 1000:.1f} s{cpu}; {sm['bricks_loaded']} bricks loaded (at most "
+               f"{sm['working_set_bricks_max']} used by a pass), {sm['requests_dropped'] / 1e6:.0f} M requests dropped; "
                f"**peak RSS {j['peak_rss_mb']:.0f} MiB**")
         what = f"Mandelbulb {edge}³ ({j['source']['virtual_bytes'] / 2**30:.0f} GiB virtual), cold 1080p frame"
         if edge == 8192:
