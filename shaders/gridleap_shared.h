@@ -121,7 +121,7 @@ struct FrameUniforms {
   vec4 right;      // xyz r, w aspect W/H
   vec4 up;         // xyz u, w orthographic view height
   vec4 half_size;  // xyz half of the world box, w reference step delta
-  vec4 params;     // x step (finest voxels), y ert, zw unused
+  vec4 params;     // x step (finest voxels), y ert, z 1 where the frame writes out_layers, w unused
   vec4 value_map;  // x, y: s = texel*x + y; z: gradient threshold (in texel units); w unused
   vec4 pool_inv;   // xyz 1 / atlas texel dims, w unused
   ivec4 pool_slots;// slots per atlas axis, w slot edge (b + 2g)

@@ -8,15 +8,16 @@
 
 namespace gridleap {
 
+void rgb8_pixel(const float* p, const float background[3], uint8_t* out) {
+  for (int c = 0; c < 3; ++c) {
+    float x = p[c] + (1.0f - p[3]) * background[c];
+    out[c] = uint8_t(std::lround(255.0f * std::clamp(x, 0.0f, 1.0f)));
+  }
+}
+
 std::vector<uint8_t> to_rgb8(const ImageRGBA& img, const float background[3]) {
   std::vector<uint8_t> out(size_t(img.width) * img.height * 3);
-  for (size_t i = 0, n = size_t(img.width) * img.height; i < n; ++i) {
-    const float* p = &img.rgba[i * 4];
-    for (int c = 0; c < 3; ++c) {
-      float x = p[c] + (1.0f - p[3]) * background[c];
-      out[i * 3 + c] = uint8_t(std::lround(255.0f * std::clamp(x, 0.0f, 1.0f)));
-    }
-  }
+  for (size_t i = 0, n = size_t(img.width) * img.height; i < n; ++i) rgb8_pixel(&img.rgba[i * 4], background, &out[i * 3]);
   return out;
 }
 

@@ -17,6 +17,8 @@ struct ImageRGBA {
 
 // PNG/JPEG pixels: C + (1 - A) * background, round(255 * clamp(x, 0, 1)); 3 bytes per pixel.
 std::vector<uint8_t> to_rgb8(const ImageRGBA& img, const float background[3]);
+// One pixel of it, for renderers that convert from their own buffers.
+void rgb8_pixel(const float* rgba, const float background[3], uint8_t* out);
 
 // PSNR in dB over the 8-bit composited images (background black); inf when identical.
 double psnr_rgb8(const ImageRGBA& a, const ImageRGBA& b);

@@ -1,6 +1,7 @@
 // The serve benchmarks of single situations (`gridleap bench serve --scenario`): interaction
 // latency under a paced camera, a second viewer of a dataset, warm frames beside a cold one.
 #include <boost/asio/steady_timer.hpp>
+#include <atomic>
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
@@ -261,15 +262,18 @@ json bench_cold_neighbour(const ServeBenchOptions& o) {
   std::atomic<bool> stop{false};
   std::string cold_error;
   Sample sc;
+  std::atomic<int> cold_converged{0};
   std::thread cold([&] {
     try {
       BenchClient c(server.port());
       open_converged(c, o, cold_id, 0.0, sc);
+      cold_converged++;
       uint32_t cid = 10;
       for (int i = 1; !stop; ++i) {
         auto t0 = BenchClock::now();
         c.send({{"type", "camera"}, {"camera", camera_at(0.4 * i)}, {"id", ++cid}, {"moving", false}});
         c.wait(cid, true, sc, nullptr, t0);
+        cold_converged++;
       }
     } catch (const std::exception& e) {
       if (!stop) cold_error = e.what();
@@ -285,7 +289,10 @@ json bench_cold_neighbour(const ServeBenchOptions& o) {
   out["cold_dataset"] = o.cold_dataset;
   out["warm_alone_ms"] = percentiles(alone);
   out["warm_beside_cold_ms"] = percentiles(beside);
+  // The cold session's progress meanwhile: it must page and show frames, not merely wait.
   out["cold_bricks_loaded"] = sc.bricks_loaded;
+  out["cold_frames"] = sc.frames;
+  out["cold_frames_converged"] = cold_converged.load();
   double p90a = out["warm_alone_ms"]["p90"], p90b = out["warm_beside_cold_ms"]["p90"];
   out["p90_ratio"] = p90a > 0 ? p90b / p90a : 0.0;
   return out;

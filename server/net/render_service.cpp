@@ -21,6 +21,13 @@ uint64_t unix_us() {
 constexpr size_t kMaxIdleHttpRenderers = 4;
 // How often the render thread looks again at renderers whose bricks are loading.
 constexpr auto kPagerPoll = std::chrono::milliseconds(3);
+// A pass pauses for another session's frame only when that frame has had this much less render
+// time: sessions with frames of like cost take turns by whole pieces, not every piece.
+constexpr double kOvertakeMs = 20.0;
+// A session ready this long without a pass goes first for one piece, however long its frame
+// has run: a session beside one that keeps the render thread busy still gets about a tenth of
+// it (a piece is a sixteenth of a pass), so it goes on paging and showing frames.
+constexpr auto kStarved = std::chrono::milliseconds(250);
 }  // namespace
 
 // A stream session's render state: its slot, its renderer, the scene of the frame under way.
@@ -39,6 +46,12 @@ struct RenderService::Stream {
   bool closed = false;
   uint64_t skipped = 0;
   uint64_t working_set_bytes = 0;
+  int width = 0, height = 0;  // of the frame under way
+  // Render time the frame under way has had (passes and paused parts of passes): the scheduler
+  // serves the frame that has had least first (least attained service), so a warm frame that
+  // converges in a few short passes is not queued behind a cold one's long passes.
+  double frame_ms = 0;
+  Clock::time_point last_step = Clock::now();
 };
 
 // --- RenderService ---
@@ -99,10 +112,28 @@ bool RenderService::submit(RenderRequest req, std::function<void(RenderResult)> 
 }
 
 void RenderService::account(const PassStats& s, double ms) {
-  metrics_.passes++;
   metrics_.bricks_loaded += s.bricks_loaded;
   metrics_.bricks_evicted += s.bricks_evicted;
+  if (s.yielded) return;  // counted when the pass is whole
+  metrics_.passes++;
   metrics_.pass_seconds.observe(ms / 1000.0);
+}
+
+// Whether another session's frame should have the render thread before `j`'s, whose frame has
+// had `attained` ms: one with a fresh update (a new frame, none yet), or a frame under way that
+// can take a pass now and has had kOvertakeMs less.
+bool RenderService::overtaken(const Stream& j, double attained) const {
+  for (const auto& k : streams_) {
+    if (k.get() == &j || k->closed) continue;
+    SceneSlot::State st = k->slot->state();
+    if (st.closed || !st.has_dataset) continue;
+    double theirs = st.gen != k->cur.gen ? 0.0 : k->frame_ms;
+    if (attained < theirs + kOvertakeMs) continue;
+    if (st.gen != k->cur.gen) return true;
+    if (k->frame_done || k->mode == Stream::Mode::Idle || !k->renderer) continue;
+    if (k->renderer->refine_ready()) return true;
+  }
+  return false;
 }
 
 bool RenderService::ready(Stream& j, const SceneSlot::State& st, Clock::time_point now,
@@ -131,6 +162,7 @@ void RenderService::begin(Stream& j, bool moving) {
   p.shading = s.options.shading;
   p.modes = s.options.modes;
   p.max_passes = moving ? s.options.moving_passes : s.options.max_passes;
+  p.layers = false;  // a stream shows the colour only
   if (j.cold && s.options.preview > 1) {
     // The preview comes on top of the frame's passes: a moving frame still gets its own.
     p.preview = s.options.preview;
@@ -141,6 +173,9 @@ void RenderService::begin(Stream& j, bool moving) {
   j.mode = moving ? Stream::Mode::Moving : Stream::Mode::Still;
   j.passes = 0;
   j.frame_done = false;
+  j.frame_ms = 0;
+  j.width = p.width;
+  j.height = p.height;
   j.renderer->begin_frame(s.camera, s.tf, p);
 }
 
@@ -180,11 +215,11 @@ void RenderService::send(Stream& j, bool converged, const PassStats& ps, double 
   j.skipped = 0;
   // Encoding runs on the encoder thread, so the next pass (another session's, or this one's
   // refinement) starts at once; the frame goes to it as 8-bit pixels (what the codecs take), a
-  // quarter of the renderer's float image, which its next pass overwrites.
-  const ImageRGBA& img = j.renderer->image();
+  // quarter of the renderer's float image, which its next pass overwrites (read straight from
+  // the renderer's output, so a session keeps no float copy of its frame).
   const float bg[3] = {0, 0, 0};
-  auto rgb = std::make_shared<std::vector<uint8_t>>(to_rgb8(img, bg));
-  int w = img.width, ht = img.height;
+  auto rgb = std::make_shared<std::vector<uint8_t>>(j.renderer->rgb8(bg));
+  int w = j.width, ht = j.height;
   std::weak_ptr<StreamSink> weak = sink;
   encoder_.post([this, rgb, w, ht, f, h, png, q, weak]() mutable {
     auto sink = weak.lock();
@@ -249,12 +284,16 @@ void RenderService::step(Stream& j) {
   auto t0 = Clock::now();
   try {
     // A still frame's pass stops part-way once a newer update has come (the next round starts
-    // its frame); a moving frame's passes are short and always finish, so motion is seen.
+    // its frame), and pauses for another session's frame that has had less render time; a
+    // moving frame's passes are short and always finish, so motion is seen.
     Stream* jp = &j;
     if (j.mode == Stream::Mode::Still)
-      j.renderer->set_cancel([jp] { return jp->slot->state().gen != jp->cur.gen; });
+      j.renderer->set_control([this, jp, t0] {
+        if (jp->slot->state().gen != jp->cur.gen) return PassControl::Stop;
+        return overtaken(*jp, jp->frame_ms + ms_since(t0)) ? PassControl::Yield : PassControl::Go;
+      });
     else
-      j.renderer->set_cancel({});
+      j.renderer->set_control({});
     converged = j.renderer->pass(&ps);
   } catch (const std::exception& e) {
     // A corrupt brick or a device failure fails this frame; the session waits for the next update.
@@ -263,6 +302,9 @@ void RenderService::step(Stream& j) {
   }
   double ms = ms_since(t0);
   account(ps, ms);
+  j.frame_ms += ms;
+  j.last_step = Clock::now();
+  if (ps.yielded) return;  // taken up again when it is this session's turn
   if (ps.cancelled) {
     j.skipped++;
     metrics_.frames_skipped++;
@@ -376,7 +418,7 @@ void RenderService::loop() {
         // idle ones (at most kMaxIdleHttpRenderers): it keeps the device's shared brick pool, and
         // with it the bricks the session loaded, warm for the next session on the dataset.
         if (j->renderer) {
-          j->renderer->set_cancel({});  // its hook reads the session
+          j->renderer->set_control({});  // its hook reads the session
           release_http_renderer(j->renderer_dataset, std::move(j->renderer));
         }
       } else {
@@ -404,17 +446,30 @@ void RenderService::loop() {
   drain();
 }
 
-// Interaction first, then one refinement pass each, rotating the order; then a pass of each
-// HTTP render.
+// One pass (or part of one) of the session that deserves it most: one that has waited
+// kStarved, else a fresh update, else the frame that has had least render time (ties rotate).
+// After as many session turns as there are ready sessions, a pass of each HTTP render.
 void RenderService::run_round(std::vector<Stream*>& fresh, std::vector<Stream*>& rest, size_t* rr) {
-  if (!rest.empty()) std::rotate(rest.begin(), rest.begin() + ((*rr)++ % rest.size()), rest.end());
-  for (auto* j : fresh) step(*j);
-  for (auto* j : rest) step(*j);
-  for (size_t i = 0; i < http_active_.size();) {
-    if (step_http(*http_active_[i]))
-      http_active_.erase(http_active_.begin() + i);
-    else
-      ++i;
+  auto now = Clock::now();
+  Stream* pick = nullptr;
+  for (auto* j : fresh)
+    if (now - j->last_step >= kStarved) pick = pick ? pick : j;
+  for (auto* j : rest)
+    if (!pick && now - j->last_step >= kStarved) pick = j;
+  if (!pick && !fresh.empty()) pick = fresh[(*rr)++ % fresh.size()];
+  if (!pick && !rest.empty()) {
+    std::rotate(rest.begin(), rest.begin() + ((*rr)++ % rest.size()), rest.end());
+    pick = *std::min_element(rest.begin(), rest.end(), [](auto* a, auto* b) { return a->frame_ms < b->frame_ms; });
+  }
+  if (pick) step(*pick);
+  if (!pick || ++turns_since_http_ >= fresh.size() + rest.size()) {
+    turns_since_http_ = 0;
+    for (size_t i = 0; i < http_active_.size();) {
+      if (step_http(*http_active_[i]))
+        http_active_.erase(http_active_.begin() + i);
+      else
+        ++i;
+    }
   }
   uint64_t ws = 0, n = 0;
   for (auto& j : streams_)

@@ -1,7 +1,9 @@
 #pragma once
 // The render thread: it owns every renderer (one per stream session, a few for HTTP renders)
-// and runs passes for all of them in turns, one pass per session per round, sessions with a
-// fresh update first, so one session's refinement never stalls another's interaction. The
+// and runs passes for all of them in turns: the session whose frame has had least render time
+// first (a fresh update's frame has had none), a long pass paused between its pieces when
+// another session's frame overtakes it, so one session's refinement or paging never stalls
+// another's interaction. The
 // network side only hands over the newest scene of each session (a SceneSlot, latest wins)
 // and receives encoded frames; it never waits on a pass.
 #include <chrono>
@@ -106,6 +108,7 @@ class RenderService {
   std::unique_ptr<FrameRenderer> http_renderer(const std::string& dataset);
   void release_http_renderer(const std::string& dataset, std::unique_ptr<FrameRenderer> r);
   void account(const PassStats& s, double ms);
+  bool overtaken(const Stream& j, double attained) const;
 
   Catalog& catalog_;
   Metrics& metrics_;
@@ -123,6 +126,7 @@ class RenderService {
   std::vector<std::unique_ptr<Stream>> streams_;
   std::vector<std::unique_ptr<HttpJob>> http_active_;
   std::vector<std::pair<std::string, std::unique_ptr<FrameRenderer>>> http_idle_;
+  size_t turns_since_http_ = 0;
   // Encodes stream frames off the render thread, in the order they were rendered. Declared
   // last: destroyed first, after its last frames went out.
   SerialWorker encoder_{4};

@@ -207,9 +207,11 @@ uint32_t DevicePool::source_id(const std::shared_ptr<BrickSource>& src) {
           gen_[s] = next_gen_++;
         }
       sources_[i] = src;
+      learned_[i].clear();
       return i;
     }
   sources_.push_back(src);
+  learned_.emplace_back();
   return uint32_t(sources_.size() - 1);
 }
 

@@ -57,6 +57,11 @@ class DevicePool {
   static uint32_t source_of(uint64_t key) { return uint32_t(key >> 32); }
   static uint32_t brick_of_key(uint64_t key) { return uint32_t(key); }
 
+  // The value ranges of a source's bricks read so far, by any renderer: a brick found empty
+  // under a TF is not read again by the next session on the dataset (the store's index gives
+  // only its disk brick's range, which is wider).
+  std::unordered_map<uint32_t, std::array<float, 2>>& learned(uint32_t source) { return learned_[source]; }
+
   BrickPool& slots_lru() { return slots_; }
   // The slot holding key, or BrickPool::kNone.
   uint32_t find(uint64_t key) const;
@@ -114,6 +119,7 @@ class DevicePool {
   uint64_t next_gen_ = 1;
   uint32_t pass_mark_ = 0;
   std::vector<std::weak_ptr<BrickSource>> sources_;  // index: source id
+  std::vector<std::unordered_map<uint32_t, std::array<float, 2>>> learned_;  // index: source id
   uint32_t next_claimant_ = 1;
   std::unordered_map<uint64_t, uint32_t> claims_;                // key -> claimant
   std::unordered_map<uint32_t, std::vector<uint64_t>> claimed_;  // claimant -> its keys

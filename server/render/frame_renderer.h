@@ -76,6 +76,9 @@ struct FrameParams {
   // requests start the paging. The passes after it are full size and start their rays afresh.
   int preview = 0;
   ModeParams modes;
+  // The per-pixel layers (depth_layer(), lod_layer(), class_layer()). A stream that only shows
+  // the colour leaves them off: a renderer then keeps no float4 per pixel for them.
+  bool layers = true;
 };
 
 // The preview factor of a cold frame (every brick missing) where the caller starts one: the
@@ -103,6 +106,8 @@ struct RendererConfig {
   int page_wait_ms = 250;
 };
 
+enum class PassControl { Go, Stop, Yield };
+
 struct PassStats {
   double raycast_ms = 0, readback_ms = 0, io_ms = 0, decompress_ms = 0, upload_ms = 0,
          classify_ms = 0, bounds_ms = 0, total_ms = 0;  // bounds: the rays' tile ranges (ray_bounds.h)
@@ -114,7 +119,8 @@ struct PassStats {
   uint64_t working_set_bricks = 0, working_set_bytes = 0;
   uint64_t cache_hits = 0, cache_misses = 0;
   uint64_t rays_finished = 0, samples = 0;
-  bool cancelled = false;  // stopped part-way by the cancel hook: its picture is not whole
+  bool cancelled = false;  // stopped part-way by the control hook: its picture is not whole
+  bool yielded = false;    // paused part-way by the control hook: the next pass() goes on with it
   nlohmann::json to_json() const;
   void accumulate(const PassStats& o);  // sums times and counts; working set takes the max
 };
@@ -147,10 +153,16 @@ class FrameRenderer {
   // pass now would show what the last one did. Schedulers of several renderers on one thread
   // pass over such a renderer instead of waiting for it.
   virtual bool refine_ready() const { return true; }
-  // Asked between parts of a pass: true stops the pass there (PassStats::cancelled; the
-  // picture is then not whole, and the next pass starts the frame's rays afresh). A scheduler
-  // drops a frame that a newer update made stale this way instead of finishing its pass.
-  virtual void set_cancel(std::function<bool()> cancelled) { (void)cancelled; }
+  // Asked between parts of a pass (a renderer that cannot cut its passes never asks). Stop ends
+  // the pass there (PassStats::cancelled; the picture is not whole and the next pass starts the
+  // frame's rays afresh): a scheduler drops a frame that a newer update made stale. Yield pauses
+  // it (PassStats::yielded): the next pass() goes on where it stopped, after taking in what
+  // other renderers changed in the shared pool meanwhile, so one thread can serve another
+  // session in the middle of a long pass without losing it. begin_frame drops a paused pass.
+  virtual void set_control(std::function<PassControl()> hook) { (void)hook; }
+  // The last pass's picture as 8-bit RGB over `background` (to_rgb8 of image()), without the
+  // float copy where the renderer can read its output directly.
+  virtual std::vector<uint8_t> rgb8(const float background[3]) const { return to_rgb8(image(), background); }
 };
 
 std::unique_ptr<FrameRenderer> make_renderer(std::shared_ptr<BrickSource> src,

@@ -89,7 +89,7 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
       uint64_t k = lru.brick_of(s);
       if (k != BrickPool::kNoKey && DevicePool::source_of(k) == source_id_) map_slot(s, DevicePool::brick_of_key(k));
     }
-    for (const auto& [i, rg] : learned_)
+    for (const auto& [i, rg] : learned())
       if (flag_of(pt[i]) == gpu::PT_MISSING)
         pt[i] = cls_.empty(rg[0], rg[1]) ? gpu::PT_EMPTY : (gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY);
     // Each slot's cell radii are a small distance transform: spread over the workers.

@@ -24,7 +24,7 @@ void VulkanRenderer::load_coarsest() {
 void VulkanRenderer::map_slot(uint32_t s, uint32_t i) {
   uint32_t* pt = pages();
   auto r = pool_->range(s);
-  learned_[i] = r;
+  learned()[i] = r;
   if (have_tf_ && cls_.empty(r[0], r[1])) {
     pt[i] = gpu::PT_EMPTY;
     return;
@@ -98,7 +98,7 @@ std::vector<uint32_t> VulkanRenderer::to_load(const std::vector<uint32_t>& indic
     }
     if (!pin && have_tf_) {
       std::optional<std::array<double, 2>> r;
-      if (auto it = learned_.find(i); it != learned_.end()) {
+      if (auto it = learned().find(i); it != learned().end()) {
         r = std::array<double, 2>{it->second[0], it->second[1]};
       } else if (!(w & gpu::PT_MISSING_NONEMPTY)) {
         int L;
@@ -142,7 +142,7 @@ void VulkanRenderer::apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& p
     for (size_t j = 0; j < n; ++j) {
       LoadedBrick& lb = bricks[base + j];
       uint32_t i = lb.index;
-      learned_[i] = lb.range;
+      learned()[i] = lb.range;
       // Loaded for an earlier frame or TF, and resident or classified since: nothing to do.
       if (!pin && flag_of(pt[i]) != gpu::PT_MISSING) continue;
       if (uint32_t have = pool_->find(DevicePool::key(source_id_, i)); !pin && have != BrickPool::kNone) {

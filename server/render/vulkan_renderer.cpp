@@ -95,7 +95,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   std::future<VkPipeline> usual = std::async(std::launch::async, [this] {
     return ctx_.pipelines().get(pipeline_key(gpu::FRAME_GREEDY | gpu::FRAME_FRESH));
   });
-  resize_outputs(1, 1);
+  resize_outputs(1, 1, false);
 
   load_coarsest();
   cache_seen_ = src_->cache_stats();
@@ -126,6 +126,7 @@ VulkanRenderer::~VulkanRenderer() {
     auto lk = pool_->lock();
     pool_->set_claims(claimant_, {});
     for (uint32_t s : pinned_) pool_->slots_lru().unpin(s);
+    release_held();
   }
   vkDeviceWaitIdle(ctx_.device());
 }
@@ -156,9 +157,11 @@ vk::PipelineKey VulkanRenderer::pipeline_key(uint32_t flags) const {
   return {buffer_pool_, {wg_x_, wg_y_, uint32_t(vf_.bytes), flags, uint32_t(layout_.levels()), uint32_t(b_)}};
 }
 
-void VulkanRenderer::resize_outputs(int w, int h) {
-  if (w == out_w_ && h == out_h_) return;
+void VulkanRenderer::resize_outputs(int w, int h, bool layers) {
   uint64_t n = uint64_t(w) * uint64_t(h);
+  // Frames without layers (a stream's) keep none: a float4 per pixel less for each session.
+  VkDeviceSize layer_bytes = layers ? n * 16 : 16;
+  if (w == out_w_ && h == out_h_ && layers_.size() == layer_bytes) return;
   uint64_t ray_bytes = n * sizeof(gpu::RayState);
   if (ray_bytes > ctx_.props().limits.maxStorageBufferRange)
     throw UsageError("--size " + std::to_string(w) + "x" + std::to_string(h) + ": too large for the device's storage buffers");
@@ -166,7 +169,7 @@ void VulkanRenderer::resize_outputs(int w, int h) {
   const VkBufferUsageFlags storage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
   rays_ = vk::Buffer(ctx_, ray_bytes, storage, false);
   color_ = vk::Buffer(ctx_, n * 16, storage, true);
-  layers_ = vk::Buffer(ctx_, n * 16, storage, true);
+  layers_ = vk::Buffer(ctx_, layer_bytes, storage, true);
   ray_list_ = vk::Buffer(ctx_, 2 * n * 4, storage, false);
   uint64_t tiles = uint64_t((w + gpu::RAY_TILE - 1) / gpu::RAY_TILE) * uint64_t((h + gpu::RAY_TILE - 1) / gpu::RAY_TILE);
   tile_range_ = vk::Buffer(ctx_, tiles * 8, storage, true);
@@ -213,7 +216,12 @@ void VulkanRenderer::update_descriptors() {
 void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) {
   validate_camera(cam);
   validate_frame_params(p);
-  resize_outputs(p.width, p.height);
+  resize_outputs(p.width, p.height, p.layers);
+  if (paused_) {  // a paused pass of the frame before is dropped with it
+    auto lk = pool_->lock();
+    release_held();
+    paused_.reset();
+  }
   cam_ = cam;
   p_ = p;
   std::string key = tf_digest(tf) + classify_key(p.modes);
@@ -249,92 +257,9 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
   image_dirty_ = layers_dirty_ = true;
 }
 
-bool VulkanRenderer::record_raycast(uint32_t flags, int rw, int rh) {
-  bool fresh = (flags & gpu::FRAME_FRESH) != 0;
-  VkPipeline pipe = ctx_.pipelines().get(pipeline_key(flags));
-  uint32_t wg = wg_x_ * wg_y_;
-  // A first pass runs its tiles from tile_list: those whose rays meet something with the
-  // march, the others with a variant that has none (until that variant is compiled, the march
-  // takes them too: their rays stop at once).
-  bool by_tiles = fresh && wg_x_ == gpu::RAY_TILE && wg_y_ == gpu::RAY_TILE;
-  VkPipeline pipe_empty = by_tiles && tiles_empty_ > 0 ? ctx_.pipelines().get_if_ready(pipeline_key(flags | gpu::FRAME_EMPTY)) : VK_NULL_HANDLE;
-  uint32_t live_tiles = pipe_empty ? tiles_live_ : tiles_live_ + tiles_empty_;
-
-  // The pass as 1D or 2D dispatches: (pipeline, base workgroup of the list, workgroups).
-  struct Part {
-    VkPipeline pipe;
-    uint32_t base, groups;
-  };
-  std::vector<Part> parts;
-  bool grid = !by_tiles && fresh;  // a first pass on another workgroup shape: one 2D dispatch
-  if (by_tiles) {
-    if (live_tiles > 0) parts.push_back({pipe, 0, live_tiles});
-    if (pipe_empty) parts.push_back({pipe_empty, tiles_live_, tiles_empty_});
-  } else if (!fresh && listed_ > 0) {
-    parts.push_back({pipe, 0, (listed_ + wg - 1) / wg});
-  }
-  // With a cancel hook the marching part is cut in pieces, each its own submission, so that a
-  // pass a newer update made stale stops within a fraction of its time.
-  constexpr uint32_t kPieces = 8;
-  if (cancel_ && !parts.empty() && parts[0].groups >= 2 * kPieces) {
-    Part whole = parts[0];
-    std::vector<Part> cut;
-    uint32_t per = (whole.groups + kPieces - 1) / kPieces;
-    for (uint32_t b = 0; b < whole.groups; b += per) cut.push_back({whole.pipe, whole.base + b, std::min(per, whole.groups - b)});
-    cut.insert(cut.end(), parts.begin() + 1, parts.end());
-    parts.swap(cut);
-  }
-
-  auto dispatch = [&](VkCommandBuffer cb, const Part& part) {
-    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, part.pipe);
-    vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_, 0, 1, &dset_, 0, nullptr);
-    gpu::RaycastPush push{part.base};
-    vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
-    vkCmdDispatch(cb, part.groups, 1, 1);
-  };
-  auto begin_pass = [&](VkCommandBuffer cb) {
-    vkCmdFillBuffer(cb, hash_.get(), 0, VK_WHOLE_SIZE, 0);
-    vkCmdFillBuffer(cb, counters_.get(), 0, VK_WHOLE_SIZE, 0);
-    vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
-                       VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                       VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT);
-  };
-  auto end_pass = [&](VkCommandBuffer cb) {
-    vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
-                       VK_ACCESS_HOST_READ_BIT);
-  };
-
-  if (!cancel_ || parts.size() <= 1) {
-    ctx_.run_once([&](VkCommandBuffer cb) {
-      begin_pass(cb);
-      if (grid) {
-        vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipe);
-        vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, playout_, 0, 1, &dset_, 0, nullptr);
-        gpu::RaycastPush push{0};
-        vkCmdPushConstants(cb, playout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
-        vkCmdDispatch(cb, (uint32_t(rw) + wg_x_ - 1) / wg_x_, (uint32_t(rh) + wg_y_ - 1) / wg_y_, 1);
-      }
-      for (const Part& part : parts) dispatch(cb, part);
-      end_pass(cb);
-    });
-    return true;
-  }
-  for (size_t k = 0; k < parts.size(); ++k) {
-    if (k > 0 && cancel_()) return false;
-    ctx_.run_once([&](VkCommandBuffer cb) {
-      if (k == 0) begin_pass(cb);
-      else  // the pieces share the pass's counters, hash table and ray list
-        vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
-                           VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
-      dispatch(cb, parts[k]);
-      if (k + 1 == parts.size()) end_pass(cb);
-    });
-  }
-  return true;
-}
-
 bool VulkanRenderer::pass(PassStats* stats) {
   if (!frame_started_) throw UsageError("pass() before begin_frame()");
+  if (paused_) return resume_pass(stats);
   auto t_total = Clock::now();
   PassStats ps;
   // Waiting for bricks is outside the pool's lock: other renderers' passes go on meanwhile.
@@ -378,20 +303,17 @@ bool VulkanRenderer::pass(PassStats* stats) {
     ps.bounds_ms = ms_since(t_b);
   }
   write_uniforms(rw, rh);
+  PausedPass pp{raycast_parts(flags, rw, rh), 0, flags, rw, rh, preview, 0};
   auto t_ray = Clock::now();
-  bool whole = record_raycast(flags, rw, rh);
+  PassControl c = run_parts(pp.parts, &pp.next);
   ps.raycast_ms = ms_since(t_ray);
-  if (!whole) {
-    // Stopped part-way: the rays' state is partly this pass's, so the next pass starts afresh.
-    ps.cancelled = true;
-    reset_rays_ = true;
-    first_pass_ = true;
-    listed_ = 0;
-    image_dirty_ = layers_dirty_ = true;
-    ps.total_ms = ms_since(t_total);
-    if (stats) *stats = ps;
-    return false;
-  }
+  return end_raycast(c, std::move(pp), ps, t_total, stats);
+}
+
+// The pass's tail, once all its pieces have run: the read-back of its counters and requests.
+bool VulkanRenderer::finish_pass(const PausedPass& pp, PassStats& ps, Clock::time_point t_total, PassStats* stats) {
+  const int rw = pp.rw, rh = pp.rh;
+  const bool preview = pp.preview, fresh = (pp.flags & gpu::FRAME_FRESH) != 0;
   last_raycast_ms_ = ps.raycast_ms;
   reset_rays_ = preview;  // the full-size pass after a preview starts its rays afresh
   rw_ = rw;
@@ -462,7 +384,16 @@ const ImageRGBA& VulkanRenderer::image() const {
   return image_;
 }
 
+std::vector<uint8_t> VulkanRenderer::rgb8(const float background[3]) const {
+  size_t n = size_t(p_.width) * p_.height;
+  std::vector<uint8_t> out(n * 3);
+  const float* c = color_.as<float>();
+  for (size_t i = 0; i < n; ++i) rgb8_pixel(c + 4 * raster_index(i), background, &out[3 * i]);
+  return out;
+}
+
 void VulkanRenderer::fill_layers() const {
+  GL_CHECK(p_.layers);  // a frame begun without layers has none to give
   if (!layers_dirty_) return;
   size_t n = size_t(p_.width) * p_.height;
   depth_.resize(n);

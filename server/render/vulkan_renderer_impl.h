@@ -2,7 +2,8 @@
 // The Vulkan renderer's class, shared by the files that implement its parts:
 // vulkan_renderer.cpp (resources, frames, passes, read-back), vulkan_pager.cpp (paging through
 // the shared DevicePool), vulkan_classification.cpp (TF classification of bricks and cells),
-// vulkan_frame_setup.cpp (uniforms and the rays' tile ranges). Internal to server/render.
+// vulkan_frame_setup.cpp (uniforms and the rays' tile ranges), vulkan_raycast.cpp (a pass's
+// dispatches, in pieces, paused and taken up again). Internal to server/render.
 #include "render/vulkan_renderer.h"
 
 #include <vulkan/vulkan.h>
@@ -20,6 +21,7 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <string>
 #include <thread>
@@ -65,12 +67,14 @@ class VulkanRenderer final : public FrameRenderer {
   const std::vector<float>& lod_layer() const override;
   const std::vector<float>& class_layer() const override;
   const BrickSource& source() const override { return *src_; }
-  void set_cancel(std::function<bool()> cancelled) override { cancel_ = std::move(cancelled); }
-  bool refine_ready() const override { return !pager_ || pager_->ready() > 0 || pager_->idle(); }
+  void set_control(std::function<PassControl()> hook) override { control_ = std::move(hook); }
+  std::vector<uint8_t> rgb8(const float background[3]) const override;
+  // A paused pass goes on at once; otherwise a pass now must have new bricks to show.
+  bool refine_ready() const override { return paused_ || !pager_ || pager_->ready() > 0 || pager_->idle(); }
 
  private:
   void create_pipeline();
-  void resize_outputs(int w, int h);
+  void resize_outputs(int w, int h, bool layers);
   void update_descriptors();
   void load_coarsest();
   // Loads bricks (page indices) at once on the workers and applies them (the coarsest level).
@@ -114,9 +118,34 @@ class VulkanRenderer final : public FrameRenderer {
   double view_height() const;
   void write_mode_uniforms(gpu::ModeFrame& mf) const;
   vk::PipelineKey pipeline_key(uint32_t flags) const;
-  // Records and runs the pass's dispatches; false when the cancel hook stopped it part-way.
-  bool record_raycast(uint32_t flags, int rw, int rh);
+  // A pass's raycast as dispatches: (pipeline, first workgroup in its list, workgroups), or one
+  // 2D dispatch over the raster (gy > 0: a first pass on a workgroup shape other than the tiles').
+  struct RaycastPart {
+    VkPipeline pipe;
+    uint32_t base, groups, gy = 0;
+  };
+  // A pass between its pieces: what is left of it and what its tail needs.
+  struct PausedPass {
+    std::vector<RaycastPart> parts;
+    size_t next = 0;  // the first part not yet run
+    uint32_t flags = 0;
+    int rw = 0, rh = 0;
+    bool preview = false;
+    double raycast_ms = 0;  // of the pieces run so far
+  };
+  // Cut in pieces where a control hook is set (vulkan_raycast.cpp).
+  std::vector<RaycastPart> raycast_parts(uint32_t flags, int rw, int rh);
+  // Runs parts from *next (the first clears the pass's hash table and counters) until the last,
+  // or until the control hook says Stop or Yield between two of them; moves *next on.
+  PassControl run_parts(const std::vector<RaycastPart>& parts, size_t* next);
+  bool resume_pass(PassStats* stats);
+  // After run_parts: a stopped pass is dropped, a yielded one kept in paused_, a whole one read back.
+  bool end_raycast(PassControl c, PausedPass pp, PassStats& ps, Clock::time_point t_total, PassStats* stats);
+  bool finish_pass(const PausedPass& pp, PassStats& ps, Clock::time_point t_total, PassStats* stats);
+  void release_held();  // under the pool's lock
   uint32_t* pages() const { return pages_.as<uint32_t>(); }
+  // Ranges of this source's bricks read so far (the pool's, shared). Under the pool's lock.
+  std::unordered_map<uint32_t, std::array<float, 2>>& learned() const { return pool_->learned(source_id_); }
 
   std::shared_ptr<BrickSource> src_;
   RendererConfig cfg_;
@@ -151,7 +180,6 @@ class VulkanRenderer final : public FrameRenderer {
   size_t ncells_ = 512, cwords_ = 16;
   double q_min_ = 0, q_scale_ = 0;                     // q = (value - q_min_) * q_scale_
   vk::Buffer cells_;
-  std::unordered_map<uint32_t, std::array<float, 2>> learned_;  // ranges of bricks read so far
   ThreadPool workers_;
 
   // Frame state.
@@ -169,7 +197,9 @@ class VulkanRenderer final : public FrameRenderer {
   uint64_t pending_mark_ = 0;      // use mark of the last pass that asked for bricks
   bool first_pass_ = true;         // the next pass is its frame's first
   double last_raycast_ms_ = 0;
-  std::function<bool()> cancel_;   // set_cancel: asked between the parts of a pass
+  std::function<PassControl()> control_;  // set_control: asked between the pieces of a pass
+  std::optional<PausedPass> paused_;      // a pass the hook paused; begin_frame drops it
+  std::vector<uint32_t> held_;            // slots pinned while it is paused. Under the pool's lock
   CacheStats cache_seen_;          // the source's and the pager's figures at the last pass
   PagerStats pager_seen_;
   uint32_t pass_counter_ = 0;

@@ -200,6 +200,61 @@ TEST_P(Determinism, SharingThePoolWithThreeOthersGivesTheSameBytes) {
   }
 }
 
+// The server's scheduler pauses a long pass between its pieces to serve another session, whose
+// passes evict the paused one's bricks (a small pool); taken up again, the frame converges to
+// the same bytes. The same frame without its layers (as a stream renders it) has the same
+// colour, and rgb8() reads it as to_rgb8 does. A pass stopped part-way leaves the next frame whole.
+TEST_P(Determinism, PassesPausedBetweenTheirPiecesConvergeToTheSameBytes) {
+  auto src = volume();
+  FrameParams p = scene_params(256, 192);  // enough tiles and unfinished rays to be cut in pieces
+  RendererConfig cfg = vcfg(16);
+  cfg.pool_layout = GetParam();
+  cfg.pool_mb = 64;
+  ImageRGBA want = converged(*make_vulkan_renderer(src, cfg), cam_a(), test_tf(), p);
+  cfg.pool_mb = GetParam() == PoolLayout::TexelBuffer ? 8 : 2;  // the buffer's slots are 4x larger
+  // Two other sessions render other datasets at full resolution in turn, so that their loads
+  // during this one's pauses evict slots.
+  auto y = std::make_shared<MemorySource>(
+      Dims3{72, 88, 64}, std::array<double, 3>{1, 1, 1},
+      [](double a, double b, double c) { return blobs(1 - b, a, c); }, true, 16);
+  auto z = std::make_shared<MemorySource>(
+      Dims3{80, 64, 72}, std::array<double, 3>{1, 1, 1},
+      [](double a, double b, double c) { return blobs(c, 1 - a, b); }, true, 16);
+  auto r = make_vulkan_renderer(src, cfg);
+  std::unique_ptr<FrameRenderer> others[] = {make_vulkan_renderer(y, cfg), make_vulkan_renderer(z, cfg)};
+  p.layers = false;
+  r->set_control([] { return PassControl::Yield; });
+  r->begin_frame(cam_a(), test_tf(), p);
+  FrameParams po = scene_params(128, 96);
+  po.full_res = true;
+  int yields = 0, whole = 0, turn = 0, evicted = 0;
+  others[0]->begin_frame(cam_b(), tf_other(), po);
+  bool done = false;
+  for (int i = 0; i < 16 * p.max_passes && !done; ++i) {
+    PassStats ps, pk;
+    done = r->pass(&ps);
+    (ps.yielded ? yields : whole)++;
+    if (others[turn % 2]->pass(&pk)) others[++turn % 2]->begin_frame(turn % 4 < 2 ? cam_b() : cam_ortho(), tf_other(), po);
+    evicted += int(pk.bricks_evicted + ps.bricks_evicted);
+  }
+  ASSERT_TRUE(done);
+  EXPECT_GT(yields, 4 * whole) << "most calls should have run one piece and paused";
+  EXPECT_GT(evicted, 0) << "the renderers must evict each other's bricks";
+  EXPECT_EQ(differing_floats(r->image(), want), 0u);
+  const float bg[3] = {0.2f, 0.3f, 0.4f};
+  EXPECT_EQ(r->rgb8(bg), to_rgb8(r->image(), bg));
+
+  // Stopped at the first piece boundary: cancelled, and the frame begun after it is whole.
+  r->set_control([] { return PassControl::Stop; });
+  r->begin_frame(cam_b(), test_tf(), p);
+  PassStats ps;
+  EXPECT_FALSE(r->pass(&ps));
+  EXPECT_TRUE(ps.cancelled);
+  r->set_control({});
+  p.layers = true;
+  EXPECT_EQ(differing_floats(converged(*r, cam_a(), test_tf(), p), want), 0u);
+}
+
 // Two datasets in one pool: each renderer sees only its own source's bricks, and a small pool
 // makes them evict each other's.
 TEST_P(Determinism, TwoDatasetsInOnePoolKeepTheirOwnBricks) {
