@@ -29,12 +29,35 @@ layout(std430, binding = BIND_TILE_RANGE) readonly buffer TileRange { vec2 tile_
 layout(std430, binding = BIND_TILE_LIST) readonly buffer TileList { uint tile_list[]; };
 layout(push_constant) uniform PushBlock { RaycastPush pc; };
 
+// The frame's FRAME_* flags, fixed per pipeline (VulkanRenderer::pipeline_for) so that the
+// compiler removes what the frame does not use.
+layout(constant_id = 3) const uint FRAME_FLAGS = 0u;
+
 // The pool as a 3D image atlas: hardware trilinear filtering (texel centres at +0.5). The
 // position is snapped to 1/256 texel (the subtexel precision GPUs filter at): with the atlas's
 // power-of-two extents (DevicePool) the normalised coordinate is then exact, so a sample reads
 // the same value whichever slot holds its brick, and a converged frame does not depend on what
 // the pool held before.
+//
+// Iso frames interpolate by hand from the 8 corners instead: the crossing t* divides by the
+// difference of two samples, and hardware filtering (8-bit weights, and on lavapipe an 8-bit
+// result for 8-bit formats) moves it by up to a step where that difference is small, and the
+// gradient with it (31-41 dB against the reference; by hand, as the texel buffer, >= 50 dB).
 float sample_brick(uint slot, vec3 slot_base, vec3 p) {
+  if (((FRAME_FLAGS & FRAME_MODE_MASK) >> FRAME_MODE_SHIFT) == MODE_ISO) {
+    const float S = float(BRICK + 2u * GHOST);
+    vec3 i0f = clamp(floor(p), vec3(0.0), vec3(S - 2.0));
+    vec3 f = p - i0f;
+    ivec3 o = ivec3(slot_base + i0f);
+    float c000 = texelFetch(pool, o, 0).r, c100 = texelFetch(pool, o + ivec3(1, 0, 0), 0).r;
+    float c010 = texelFetch(pool, o + ivec3(0, 1, 0), 0).r, c110 = texelFetch(pool, o + ivec3(1, 1, 0), 0).r;
+    float c001 = texelFetch(pool, o + ivec3(0, 0, 1), 0).r, c101 = texelFetch(pool, o + ivec3(1, 0, 1), 0).r;
+    float c011 = texelFetch(pool, o + ivec3(0, 1, 1), 0).r, c111 = texelFetch(pool, o + ivec3(1, 1, 1), 0).r;
+    // The texel buffer's order of operations (raycast_buffer.comp): z, then y, then x.
+    vec4 c = mix(vec4(c000, c100, c010, c110), vec4(c001, c101, c011, c111), f.z);
+    vec2 cy = mix(c.xy, c.zw, f.y);
+    return mix(cy.x, cy.y, f.x);
+  }
   vec3 q = floor(p * 256.0 + 0.5) * (1.0 / 256.0);
   return textureLod(pool, (slot_base + q + 0.5) * fr.pool_inv.xyz, 0.0).r;
 }

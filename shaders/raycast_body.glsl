@@ -1,5 +1,5 @@
 // Body of the raycast, shared by the atlas-sampling shader variants.
-// Expects: fr, page[], hash_table[], rays4[], out_color[], out_layers[], tf[], slot_use[], cell_bits[],
+// Expects: FRAME_FLAGS, LEVELS, BRICK, fr, page[], hash_table[], rays4[], out_color[], out_layers[], tf[], slot_use[], cell_bits[],
 // counters, and float sample_brick(uint slot, vec3 slot_base, vec3 p): the trilinear value at
 // p = local brick coordinate + GHOST (voxel centres at integers) of the brick in `slot`, whose
 // first texel sits at slot_base in the atlas.
@@ -65,10 +65,6 @@ vec4 tf_lookup(float s) {
   vec3 rgb = vec3(uvec3(e.x, e.x >> TF_RGB_BITS, e.x >> (2u * TF_RGB_BITS)) & mask) * (1.0 / float(mask));
   return vec4(rgb, uintBitsToFloat(e.y));
 }
-
-// The frame's FRAME_* flags, fixed per pipeline (VulkanRenderer::pipeline_for) so that the
-// compiler removes what the frame does not use.
-layout(constant_id = 3) const uint FRAME_FLAGS = 0u;
 
 // The ray state through a uvec4 view of its buffer (RayState is 3 x 16 bytes).
 RayState load_ray(uint idx) {

@@ -12,6 +12,9 @@ layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
 // pipeline_for): constant trip counts and strides let the compiler unroll and fold.
 layout(constant_id = 4) const uint LEVELS = 1u;
 layout(constant_id = 5) const uint BRICK = 32u;
+// The frame's FRAME_* flags, fixed per pipeline (VulkanRenderer::pipeline_for) so that the
+// compiler removes what the frame does not use.
+layout(constant_id = 3) const uint FRAME_FLAGS = 0u;
 
 layout(std140, binding = BIND_FRAME) uniform FrameBlock { FrameUniforms fr; ModeUniforms md; };
 layout(std430, binding = BIND_PAGES) readonly buffer Pages { uint page[]; };

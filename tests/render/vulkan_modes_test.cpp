@@ -83,15 +83,6 @@ FrameParams frame(const std::string& modes_json) {
   return p;
 }
 
-// The floor for a mode's agreement. On the 3D-image atlas (hardware filtering, positions
-// snapped to 1/256 texel) iso frames miss it at a handful of grazing pixels, where a crossing
-// or its gradient flips (docs/rendering.md, "Modes"): there they are held to 30 dB.
-double floor_db(const std::string& js) {
-  const char* l = std::getenv("GRIDLEAP_TEST_POOL_LAYOUT");
-  bool atlas = l && std::string(l) == "atlas";
-  return atlas && js.find("\"iso\"") != std::string::npos ? 30.0 : 50.0;
-}
-
 constexpr const char* kCut =
     R"("clip": [{"normal": [1, 0.3, 0], "offset": 0.05}, {"normal": [0, 0, -1], "offset": 0.3}],
        "crop": [0.1, 0, 0, 1, 0.85, 0.9])";
@@ -103,7 +94,7 @@ TEST(VulkanModes, EachModeAgreesWithTheReference) {
     for (std::string extra : {std::string(""), std::string(", ") + kCut + R"(, "jitter": true)"}) {
       std::string js = "{" + mode + extra + "}";
       Both b = render_both(src, *vk, frame(js));
-      EXPECT_GE(b.db, floor_db(js)) << js;
+      EXPECT_GE(b.db, 50.0) << js;
     }
   // Jitter alone moves the samples of a DVR frame (and the renderers still agree); a coarse
   // step shows it.
@@ -157,7 +148,7 @@ TEST(VulkanModes, LeapingCutsSamplesOfMipAndIso) {
   auto vk = make_vulkan_renderer(src, vcfg(16));
   for (std::string js : {R"({"mode": "mip"})", R"({"mode": "iso", "iso": 150})"}) {
     Both b = render_both(src, *vk, frame(js));
-    EXPECT_GE(b.db, floor_db(js)) << js;
+    EXPECT_GE(b.db, 50.0) << js;
     EXPECT_LT(double(b.vk_samples), 0.7 * double(b.ref_samples)) << js << ": " << b.vk_samples << " vs " << b.ref_samples;
   }
 }
