@@ -145,6 +145,57 @@ bool kept(vec3 uu) {
 
 #define texel_at(slot_base, local) sample_brick(slot, slot_base, (local) + float(GHOST))
 
+// The pool slot's first texel in the atlas (the texel buffer's sample_brick ignores it).
+vec3 slot_origin(uint slot) {
+  ivec4 ps = fr.pool_slots;
+  uint sxy = uint(ps.x * ps.y);
+  return vec3(float(slot % uint(ps.x)), float((slot / uint(ps.x)) % uint(ps.y)), float(slot / sxy)) * float(ps.w);
+}
+
+// Rendering model section 11: a slice pixel is one sample, at the pixel's point u on the plane
+// (the march's t = 0: slices have no jitter), so it runs in straight-line code rather than
+// through the march, whose loops lavapipe runs for the whole subgroup at least once each
+// (docs/benchmarks.md, Modes). Slices classify every brick and cell
+// visible (vulkan_classification.cpp, rule All): no leaps. A missing brick is asked for (to
+// the first-miss half) and the sample taken from the finest coarser resident level, asking for
+// the missing ones between under greedy, as the march does.
+void slice_sample(vec3 u, inout vec4 acc, inout uint flags, inout uint nsamp, inout float lod_sum, inout bool missed,
+                  inout uint drops) {
+  if (any(lessThan(u, vec3(0.0))) || any(greaterThan(u, vec3(1.0)))) return;
+  if ((FRAME_FLAGS & FRAME_CUT) != 0u && !kept(u)) return;
+  int L = level_at(0.0);
+  ivec3 bk = brick_at(L, u);
+  uint pi = page_index(L, bk);
+  uint ws = page[pi];
+  int Ls = L;
+  if ((ws & PT_FLAG_MASK) == PT_MISSING) {
+    missed = true;
+    if (!report_missing(pi + 1u, fr.misc.z)) drops += 1u;
+    for (Ls = L + 1; Ls < int(LEVELS); ++Ls) {
+      bk = brick_at(Ls, u);
+      pi = page_index(Ls, bk);
+      ws = page[pi];
+      if ((ws & PT_FLAG_MASK) != PT_MISSING) break;
+      if ((FRAME_FLAGS & FRAME_GREEDY) != 0u && !report_missing(pi + 1u, 0u)) drops += 1u;
+    }
+  }
+  if (Ls >= int(LEVELS) || (ws & PT_FLAG_MASK) != PT_RESIDENT) {
+    flags |= RAY_LEAPT;
+    return;
+  }
+  uint slot = ws & PT_SLOT_MASK;
+  uint m2 = fr.image.w + (missed ? 1u : 0u);
+  if (slot_use[slot] < m2) atomicMax(slot_use[slot], m2);
+  vec3 n = vec3(fr.levels[Ls].dims.xyz);
+  vec3 c = clamp(u * n - 0.5, vec3(0.0), n - 1.0);
+  vec3 local = clamp(c - vec3(bk) * float(BRICK), vec3(-0.5), vec3(float(BRICK) - 0.5));
+  float s = clamp(texel_at(slot_origin(slot), local) * fr.value_map.x + fr.value_map.y, 0.0, 1.0);
+  nsamp += 1u;
+  lod_sum += float(Ls);
+  acc = vec4(tf_lookup(s).rgb, 1.0);
+  flags |= RAY_SAMPLED;
+}
+
 void main() {
   const uint fflags = FRAME_FLAGS;
   const uint mode = (fflags & FRAME_MODE_MASK) >> FRAME_MODE_SHIFT;
@@ -216,6 +267,9 @@ void main() {
       vec3 hs = fr.half_size.xyz;
       vec3 ou = (o + hs) / (2.0 * hs);
       vec3 du = d / (2.0 * hs);
+      if (mode == MODE_SLICE) {
+        slice_sample(ou, acc, flags, nsamp, lod_sum, missed, drops);
+      } else {  // the march (not re-indented)
       vec3 inv = 1.0 / mix(du, vec3(1e-30), lessThan(abs(du), vec3(1e-30)));
       vec3 ta = -ou * inv, tb = (1.0 - ou) * inv;
       vec3 tn = min(ta, tb), tx = max(ta, tb);
@@ -223,12 +277,6 @@ void main() {
       float t1 = min(tx.x, min(tx.y, tx.z));
       float Delta = fr.params.x * fr.half_size.w;
       float ert = fr.params.y;
-      if (mode == MODE_SLICE) {
-        // One sample a pixel, at the pixel's point on the plane (t = 0): inside the box only.
-        bool inside = all(greaterThanEqual(ou, vec3(0.0))) && all(lessThanEqual(ou, vec3(1.0)));
-        t0 = -0.5 * Delta;
-        t1 = inside ? 0.5 * Delta : t0;
-      }
       const uint b = BRICK;
       uint mark = fr.image.w;
       uint k = st.k;
@@ -386,10 +434,7 @@ void main() {
         uint m2 = mark + (missed ? 1u : 0u);
         if (slot_use[slot] < m2) atomicMax(slot_use[slot], m2);
 
-        ivec4 ps = fr.pool_slots;
-        uint sxy = uint(ps.x * ps.y);
-        vec3 slot_base = vec3(float(slot % uint(ps.x)), float((slot / uint(ps.x)) % uint(ps.y)),
-                              float(slot / sxy)) * float(ps.w);
+        vec3 slot_base = slot_origin(slot);
         vec3 n = vec3(fr.levels[Ls].dims.xyz);
         vec3 bo = vec3(bks) * float(b);
         uint es = level_stride_log2(Ls);
@@ -467,12 +512,6 @@ void main() {
                 break;
               }
               continue;
-            }
-            if (mode == MODE_SLICE) {
-              acc = vec4(tf_lookup(s).rgb, 1.0);
-              flags |= RAY_SAMPLED;
-              k += m;
-              break;
             }
             // Mode iso (section 8): the first crossing between two consecutive kept samples.
             if (!prev_ok && k >= m) {
@@ -560,7 +599,8 @@ void main() {
         }
         acc = vec4(rgb, 1.0);
       }
-      if (acc.a >= ert) flags |= RAY_SATURATED;
+      }  // the march
+      if (acc.a >= fr.params.y) flags |= RAY_SATURATED;
       taken = nsamp - st.samples;
     }
 
