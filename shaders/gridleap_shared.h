@@ -84,7 +84,9 @@ GLP_CONST(uint, FRAME_JITTER, 0x1000u); // samples shifted by the pixel's PCG ha
 GLP_CONST(uint, MAX_CLIP_PLANES, 6u);
 // MIP and MinIP (not the other modes): a cell holds, instead of its empty radius, its largest
 // (MIP) or smallest (MinIP) normalised value quantised conservatively to CELL_RADIUS_MAX steps,
-// so that a ray leaps a cell that cannot change its extreme.
+// so that a ray leaps a cell that cannot change its extreme; the end value (MIP 0, MinIP
+// CELL_RADIUS_MAX) marks a cell the TF makes invisible at and below its largest value (above its
+// smallest), leapt by every ray.
 
 GLP_CONST(uint, MAX_LEVELS, 24u);
 GLP_CONST(uint, MAX_PROBES, 10u);   // hash-table probes before a request is dropped

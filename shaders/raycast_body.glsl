@@ -467,9 +467,11 @@ void main() {
           }
           uint r = (cached_bits >> ((cidx % per_word) * CELL_BITS)) & CELL_RADIUS_MAX;
           if (mode == MODE_MIP || mode == MODE_MINIP) {
-            // The cell's quantised extreme: leapt (alone) when it cannot move the ray's.
+            // The cell's quantised extreme: leapt (alone) when it cannot move the ray's, or
+            // when the TF makes it invisible (the end value: MIP 0, MinIP CELL_RADIUS_MAX).
             float q = float(r) * (1.0 / float(CELL_RADIUS_MAX));
-            bool still = acc.g > 0.0 && (mode == MODE_MIP ? q <= acc.r : q >= acc.r);
+            bool still = r == (mode == MODE_MIP ? 0u : CELL_RADIUS_MAX) ||
+                         (acc.g > 0.0 && (mode == MODE_MIP ? q <= acc.r : q >= acc.r));
             r = still ? 1u : 0u;
           }
           if (r != 0u) {

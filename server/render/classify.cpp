@@ -36,6 +36,8 @@ bool Classify::visible(double vmin, double vmax) const {
   if (x0 > x1) std::swap(x0, x1);
   int i0 = std::clamp(int(std::floor(x0 - 1e-3)), 0, n - 1);
   int i1 = x1 <= 0 ? 0 : std::clamp(int(std::ceil(x1 + 1e-3)), 0, n - 1);
+  if (rule_ == Rule::Max) i0 = 0;
+  if (rule_ == Rule::Min) i1 = n - 1;
   return nonzero_[size_t(i1) + 1] > nonzero_[size_t(i0)];
 }
 

@@ -19,8 +19,11 @@ class Classify {
   void set(const TransferFunction& tf, std::array<double, 2> range);
   // What "visible" means in the frame's mode (rendering model section 8): for emission-absorption
   // non-zero opacity; for iso a range that holds the iso value (data units); for MIP, MinIP and
-  // slices everything (they leap cells by their extremes instead, see extremes()).
-  enum class Rule { Opacity, Iso, All };
+  // slices everything; for MIP (Max) non-zero opacity at or below vmax, for MinIP (Min) at or
+  // above vmin: a MIP shows a(m) and its m can only rise, so a range whose every value up to its
+  // largest has zero opacity cannot change the picture, whatever it does to m (where it would
+  // become m, a(m) = 0 either way). Visible MIP and MinIP cells are leapt by their extremes.
+  enum class Rule { Opacity, Iso, All, Max, Min };
   void set_rule(Rule r, double iso = 0);
   bool visible(double vmin, double vmax) const;
   Rule rule() const { return rule_; }

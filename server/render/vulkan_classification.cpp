@@ -24,6 +24,8 @@ std::string VulkanRenderer::classify_key(const ModeParams& m) {
 
 // MIP and MinIP: each cell's largest (smallest) normalised value, rounded up (down) to
 // CELL_RADIUS_MAX steps, so that the shader leaps a cell that cannot change a ray's extreme.
+// The end value (MIP 0, MinIP CELL_RADIUS_MAX) marks a cell the TF makes invisible under the
+// mode's rule (Classify::Rule::Max, Min), which every ray leaps; visible cells stay off it.
 void VulkanRenderer::write_cell_extremes(uint32_t slot, uint32_t* w) {
   const uint16_t* q = pool_->cells_q(slot);
   double step = q_scale_ > 0 ? 1.0 / q_scale_ : 0.0;
@@ -31,11 +33,15 @@ void VulkanRenderer::write_cell_extremes(uint32_t slot, uint32_t* w) {
   const double top = double(gpu::CELL_RADIUS_MAX);
   constexpr size_t per_word = 32 / gpu::CELL_BITS;
   for (size_t c = 0; c < ncells_; ++c) {
-    double s = cls_.normalised(q_min_ + q[2 * c + (mip ? 1 : 0)] * step) * top;
-    // Exact multiples stay (a cell of zeros is 0); the shader's float s may pass the bound by a
-    // rounding error, which moves an extreme by as much.
-    double e = mip ? std::ceil(s - 1e-9) : std::floor(s + 1e-9);
-    w[c / per_word] |= uint32_t(std::clamp(e, 0.0, top)) << (gpu::CELL_BITS * (c % per_word));
+    double lo = q_min_ + q[2 * c] * step, hi = q_min_ + q[2 * c + 1] * step;
+    double e = mip ? 0.0 : top;
+    if (cls_.visible(lo, hi)) {
+      double s = cls_.normalised(mip ? hi : lo) * top;
+      // Exact multiples stay; the shader's float s may pass the bound by a rounding error,
+      // which moves an extreme by as much.
+      e = mip ? std::clamp(std::ceil(s - 1e-9), 1.0, top) : std::clamp(std::floor(s + 1e-9), 0.0, top - 1.0);
+    }
+    w[c / per_word] |= uint32_t(e) << (gpu::CELL_BITS * (c % per_word));
   }
 }
 
@@ -68,9 +74,11 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
   cls_.set(tf, tf.effective_range(info_.value_range));
   const ModeParams& md = p_.modes;
   cls_mode_ = md.slice ? Mode::Dvr : md.mode;
-  cls_.set_rule(md.slice || md.mode == Mode::Mip || md.mode == Mode::Minip ? Classify::Rule::All
-                : md.mode == Mode::Iso                                   ? Classify::Rule::Iso
-                                                                         : Classify::Rule::Opacity,
+  cls_.set_rule(md.slice                   ? Classify::Rule::All
+                : md.mode == Mode::Mip   ? Classify::Rule::Max
+                : md.mode == Mode::Minip ? Classify::Rule::Min
+                : md.mode == Mode::Iso   ? Classify::Rule::Iso
+                                         : Classify::Rule::Opacity,
                 md.iso.value_or(0));
   have_tf_ = true;
 

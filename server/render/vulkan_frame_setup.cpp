@@ -132,14 +132,18 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
       if (a < z) sc.level_t[size_t(L)] = {a * (1 - 1e-3), z * (1 + 1e-3)};
     }
     const uint32_t* cw = cells_.as<uint32_t>();
-    bool extremes = p_.modes.mode == Mode::Mip || p_.modes.mode == Mode::Minip;
+    // MIP and MinIP cells hold extremes, not radii: invisible is the end value
+    // (write_cell_extremes), every other cell may change a ray's extreme.
+    const uint32_t invisible = p_.modes.mode == Mode::Mip     ? 0u
+                               : p_.modes.mode == Mode::Minip ? gpu::CELL_RADIUS_MAX
+                                                              : ~0u;
     sc.cells = [&](uint32_t slot, std::vector<uint8_t>& vis) {
-      // MIP and MinIP cells hold extremes, not radii: every cell may change a ray's extreme.
-      if (extremes) return std::fill(vis.begin(), vis.end(), uint8_t(1));
       constexpr size_t per_word = 32 / gpu::CELL_BITS;
       const uint32_t* w = cw + size_t(slot) * cwords_;
-      for (size_t c = 0; c < ncells_; ++c)
-        vis[c] = ((w[c / per_word] >> (gpu::CELL_BITS * (c % per_word))) & gpu::CELL_RADIUS_MAX) == 0;
+      for (size_t c = 0; c < ncells_; ++c) {
+        uint32_t bits = (w[c / per_word] >> (gpu::CELL_BITS * (c % per_word))) & gpu::CELL_RADIUS_MAX;
+        vis[c] = invisible == ~0u ? bits == 0 : bits != invisible;
+      }
     };
     sc.cells_per_axis = cb_;
     sc.cell = int(gpu::CELL);
