@@ -86,7 +86,11 @@ GLP_CONST(uint, MAX_CLIP_PLANES, 6u);
 // (MIP) or smallest (MinIP) normalised value quantised conservatively to CELL_RADIUS_MAX steps,
 // so that a ray leaps a cell that cannot change its extreme; the end value (MIP 0, MinIP
 // CELL_RADIUS_MAX) marks a cell the TF makes invisible at and below its largest value (above its
-// smallest), leapt by every ray.
+// smallest), leapt by every ray. The others are steps of the brick's own span: after a slot's
+// cell words, one word holds [lo, hi] (16-bit unorms of s, lo rounded down, hi up) over its
+// visible cells' extremes; a MIP cell q in 1..15 is at most lo + (hi - lo)(q - 1)/14, a MinIP cell
+// q in 0..14 at least lo + (hi - lo) q/14. A ray leaps the whole brick when hi (MIP) or lo
+// (MinIP) cannot move its extreme.
 
 GLP_CONST(uint, MAX_LEVELS, 24u);
 GLP_CONST(uint, MAX_PROBES, 10u);   // hash-table probes before a request is dropped

@@ -411,7 +411,14 @@ void main() {
           w = page[pi];
           texit = min(brick_exit(L, bk, ou, du), level_until(L));
           wf = w & PT_FLAG_MASK;
-          if (forced || (wf != PT_EMPTY && wf != PT_EMPTY_TREE)) break;
+          if (forced || (wf != PT_EMPTY && wf != PT_EMPTY_TREE)) {
+            // MIP, MinIP: a resident brick whose extreme cannot move the ray's is leapt whole.
+            if (mode != MODE_MIP && mode != MODE_MINIP || forced || wf != PT_RESIDENT || acc.g == 0.0) break;
+            const uint cb3 = (BRICK / CELL) * (BRICK / CELL) * (BRICK / CELL);
+            const uint cwords = (cb3 * CELL_BITS + 31u) / 32u;
+            uint sw = cell_bits[(w & PT_SLOT_MASK) * (cwords + 1u) + cwords];
+            if (mode == MODE_MIP ? float(sw >> 16u) * (1.0 / 65535.0) > acc.r : float(sw & 0xFFFFu) * (1.0 / 65535.0) < acc.r) break;
+          }
           flags |= RAY_LEAPT;
           k = sample_past(k, texit, t0, Delta, jit);
         }
@@ -441,7 +448,14 @@ void main() {
         uint m = 1u << es;
         float fb = float(b);
         const uint cb = BRICK / CELL;
-        uint cell_base = slot * ((cb * cb * cb * CELL_BITS + 31u) / 32u);
+        const uint cwords = (cb * cb * cb * CELL_BITS + 31u) / 32u;
+        uint cell_base = slot * (cwords + 1u);
+        // MIP, MinIP: the span of the brick's cell extremes (gridleap_shared.h).
+        vec2 span = vec2(0.0);
+        if (mode == MODE_MIP || mode == MODE_MINIP) {
+          uint sw = cell_bits[cell_base + cwords];
+          span = vec2(float(sw & 0xFFFFu), float(sw >> 16u)) * (1.0 / 65535.0);
+        }
         bvec3 dpos = greaterThan(du, vec3(0.0));
         uint cached_cw = 0xFFFFFFFFu, cached_bits = 0u;
         prev_ok = false;
@@ -469,7 +483,7 @@ void main() {
           if (mode == MODE_MIP || mode == MODE_MINIP) {
             // The cell's quantised extreme: leapt (alone) when it cannot move the ray's, or
             // when the TF makes it invisible (the end value: MIP 0, MinIP CELL_RADIUS_MAX).
-            float q = float(r) * (1.0 / float(CELL_RADIUS_MAX));
+            float q = span.x + (span.y - span.x) * (float(mode == MODE_MIP ? r - 1u : r) * (1.0 / float(CELL_RADIUS_MAX - 1u)));
             bool still = r == (mode == MODE_MIP ? 0u : CELL_RADIUS_MAX) ||
                          (acc.g > 0.0 && (mode == MODE_MIP ? q <= acc.r : q >= acc.r));
             r = still ? 1u : 0u;

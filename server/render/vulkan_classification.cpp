@@ -22,26 +22,42 @@ std::string VulkanRenderer::classify_key(const ModeParams& m) {
   }
 }
 
-// MIP and MinIP: each cell's largest (smallest) normalised value, rounded up (down) to
-// CELL_RADIUS_MAX steps, so that the shader leaps a cell that cannot change a ray's extreme.
-// The end value (MIP 0, MinIP CELL_RADIUS_MAX) marks a cell the TF makes invisible under the
-// mode's rule (Classify::Rule::Max, Min), which every ray leaps; visible cells stay off it.
+// MIP and MinIP: each cell's largest (smallest) normalised value, rounded up (down) to one of
+// CELL_RADIUS_MAX - 1 steps of the brick's span of such values (the slot's last word), so that
+// the shader leaps a cell, or the whole brick, that cannot change a ray's extreme. The end value
+// (MIP 0, MinIP CELL_RADIUS_MAX) marks a cell the TF makes invisible under the mode's rule
+// (Classify::Rule::Max, Min), which every ray leaps. Layout: gridleap_shared.h.
 void VulkanRenderer::write_cell_extremes(uint32_t slot, uint32_t* w) {
   const uint16_t* q = pool_->cells_q(slot);
   double step = q_scale_ > 0 ? 1.0 / q_scale_ : 0.0;
   const bool mip = cls_mode_ == Mode::Mip;
-  const double top = double(gpu::CELL_RADIUS_MAX);
+  const uint32_t top = gpu::CELL_RADIUS_MAX;
+  std::vector<double> s(ncells_, -1.0);  // the visible cells' extremes, -1 for invisible ones
+  double lo = 1.0, hi = 0.0;
+  for (size_t c = 0; c < ncells_; ++c) {
+    double vlo = q_min_ + q[2 * c] * step, vhi = q_min_ + q[2 * c + 1] * step;
+    if (!cls_.visible(vlo, vhi)) continue;
+    s[c] = cls_.normalised(mip ? vhi : vlo);
+    lo = std::min(lo, s[c]);
+    hi = std::max(hi, s[c]);
+  }
+  if (lo > hi) lo = hi = mip ? 0.0 : 1.0;  // no visible cell
+  // 16-bit unorms, widened outwards: the bounds the shader reads.
+  uint32_t lo16 = uint32_t(std::clamp(std::floor(lo * 65535.0 + 1e-9), 0.0, 65535.0));
+  uint32_t hi16 = uint32_t(std::clamp(std::ceil(hi * 65535.0 - 1e-9), 0.0, 65535.0));
+  w[cwords_ - 1] = lo16 | (hi16 << 16);
+  const double qlo = lo16 / 65535.0, qspan = (hi16 - lo16) / 65535.0, steps = double(top - 1);
   constexpr size_t per_word = 32 / gpu::CELL_BITS;
   for (size_t c = 0; c < ncells_; ++c) {
-    double lo = q_min_ + q[2 * c] * step, hi = q_min_ + q[2 * c + 1] * step;
-    double e = mip ? 0.0 : top;
-    if (cls_.visible(lo, hi)) {
-      double s = cls_.normalised(mip ? hi : lo) * top;
-      // Exact multiples stay; the shader's float s may pass the bound by a rounding error,
-      // which moves an extreme by as much.
-      e = mip ? std::clamp(std::ceil(s - 1e-9), 1.0, top) : std::clamp(std::floor(s + 1e-9), 0.0, top - 1.0);
+    uint32_t e = mip ? 0u : top;
+    if (s[c] >= 0) {
+      // Exact steps stay; the shader's float s may pass the bound by a rounding error, which
+      // moves an extreme by as much.
+      double x = qspan > 0 ? (s[c] - qlo) / qspan * steps : 0.0;
+      e = mip ? 1u + uint32_t(std::clamp(std::ceil(x - 1e-9), 0.0, steps))
+              : uint32_t(std::clamp(std::floor(x + 1e-9), 0.0, steps));
     }
-    w[c / per_word] |= uint32_t(e) << (gpu::CELL_BITS * (c % per_word));
+    w[c / per_word] |= e << (gpu::CELL_BITS * (c % per_word));
   }
 }
 

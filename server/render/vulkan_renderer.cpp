@@ -70,7 +70,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   GL_CHECK(b_ % int(gpu::CELL) == 0);
   cb_ = b_ / int(gpu::CELL);
   ncells_ = size_t(cb_) * cb_ * cb_;
-  cwords_ = (ncells_ * gpu::CELL_BITS + 31) / 32;
+  cwords_ = (ncells_ * gpu::CELL_BITS + 31) / 32 + 1;  // and the brick's span of extremes (gridleap_shared.h)
   q_min_ = info_.value_range[0];
   double q_span = info_.value_range[1] - info_.value_range[0];
   q_scale_ = q_span > 0 ? 65535.0 / q_span : 0.0;
