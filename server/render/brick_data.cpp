@@ -37,14 +37,12 @@ std::array<float, 2> minmax_of(const void* p, size_t n) {
 }
 
 // Value ranges of the CELL^3 cells of a slot's brick (S^3 voxels, GHOST ghosts per side),
-// quantised conservatively to 16 bits over [vmin, vmin + 65535 / vscale]: cell c of an axis
-// covers the local voxels [CELL*c - 1, CELL*c + CELL + 1], everything a sample inside it
-// interpolates plus one voxel of slack. Separable: rows, then planes, then columns.
-template <typename T>
-void cell_ranges_of(const void* p, int S, int cb, double vmin, double vscale, uint16_t* out) {
+// quantised conservatively to 16 bits over [vmin, vmin + 65535 / vscale], over the local voxels
+// [first(c), last(c)] of each axis, into out[kCellRangeValues * cell + at] (qmin) and the next
+// (qmax). Separable: rows, then planes, then columns.
+template <typename T, typename First, typename Last>
+void cell_ranges_over(const void* p, int S, int cb, double vmin, double vscale, First first, Last last, uint16_t* out) {
   const T* v = static_cast<const T*>(p);
-  auto first = [](int c) { return int(gpu::CELL) * c + int(gpu::GHOST) - 1; };
-  auto last = [](int c) { return int(gpu::CELL) * c + int(gpu::CELL) + 1 + int(gpu::GHOST); };
   std::vector<float> rlo(size_t(S) * S * cb), rhi(rlo.size());  // [z][y][cx]
   for (int z = 0; z < S; ++z)
     for (int y = 0; y < S; ++y) {
@@ -78,9 +76,20 @@ void cell_ranges_of(const void* p, int S, int cb, double vmin, double vscale, ui
         }
         double qlo = std::floor((double(lo) - vmin) * vscale), qhi = std::ceil((double(hi) - vmin) * vscale);
         size_t c = (size_t(cz) * cb + cy) * cb + cx;
-        out[2 * c] = uint16_t(std::clamp(qlo, 0.0, 65535.0));
-        out[2 * c + 1] = uint16_t(std::clamp(qhi, 0.0, 65535.0));
+        out[kCellRangeValues * c] = uint16_t(std::clamp(qlo, 0.0, 65535.0));
+        out[kCellRangeValues * c + 1] = uint16_t(std::clamp(qhi, 0.0, 65535.0));
       }
+}
+
+// Both ranges of cell_ranges (brick_data.h): with a voxel of slack, and what a sample reads.
+template <typename T>
+void cell_ranges_of(const void* p, int S, int cb, double vmin, double vscale, uint16_t* out) {
+  const int C = int(gpu::CELL), G = int(gpu::GHOST);
+  cell_ranges_over<T>(p, S, cb, vmin, vscale, [&](int c) { return C * c + G - 1; }, [&](int c) { return C * c + C + 1 + G; }, out);
+  // A sample in cell c sits at local coordinates [C c, C c + C) (the first cell from -0.5) and
+  // interpolates the voxels up to one past it.
+  cell_ranges_over<T>(p, S, cb, vmin, vscale, [&](int c) { return C * c + G - (c == 0 ? 1 : 0); },
+                      [&](int c) { return C * c + C + G; }, out + 2);
 }
 
 }  // namespace

@@ -34,9 +34,12 @@ void expand_corners(size_t bytes, const void* in, int S, void* out);
 std::array<float, 2> brick_minmax(DType t, const void* p, size_t n);
 
 // Value ranges of the cb^3 cells (edge gpu::CELL) of an S^3 brick with gpu::GHOST ghosts per
-// side, quantised conservatively to 16 bits over [vmin, vmin + 65535 / vscale]: cell c of an axis
-// covers the local voxels [CELL*c - 1, CELL*c + CELL + 1], everything a sample inside it
-// interpolates plus one voxel of slack. out: 2 per cell (qmin, qmax), x fastest.
+// side, quantised conservatively to 16 bits over [vmin, vmin + 65535 / vscale], x fastest, 4 per
+// cell: (qmin, qmax) over the local voxels [CELL*c - 1, CELL*c + CELL + 1] of each axis,
+// everything a sample inside it interpolates plus one voxel of slack (for gradients, and iso
+// pairs across a leapt cell), then (qmin, qmax) over [CELL*c, CELL*c + CELL] (the first cell
+// from -1), what a sample inside it interpolates (MIP and MinIP extremes).
+constexpr int kCellRangeValues = 4;
 void cell_ranges(DType t, const void* p, int S, int cb, double vmin, double vscale, uint16_t* out);
 
 }  // namespace gridleap

@@ -160,7 +160,7 @@ DevicePool::DevicePool(std::shared_ptr<vk::Context> ctxp, const DevicePoolSpec& 
   GL_CHECK(spec.brick % int(gpu::CELL) == 0);
   int cb = spec.brick / int(gpu::CELL);
   ncells_ = size_t(cb) * cb * cb;
-  cell_q_.assign(n * ncells_ * 2, 0);
+  cell_q_.assign(n * ncells_ * kCellRangeValues, 0);
   gen_.assign(n, 0);
   size_t staging_bytes = std::min<size_t>(size_t(64) << 20, std::max<size_t>(dev_slot_bytes_, spec.budget_mb << 20));
   staging_slots_ = std::max<size_t>(1, staging_bytes / dev_slot_bytes_);
@@ -229,7 +229,7 @@ uint32_t DevicePool::allocate(uint64_t key, uint64_t* evicted) {
 
 void DevicePool::set_contents(uint32_t slot, std::array<float, 2> range, const uint16_t* cells_q) {
   range_[slot] = range;
-  std::copy_n(cells_q, ncells_ * 2, cell_q_.data() + size_t(slot) * ncells_ * 2);
+  std::copy_n(cells_q, ncells_ * kCellRangeValues, cell_q_.data() + size_t(slot) * ncells_ * kCellRangeValues);
   gen_[slot] = next_gen_++;
 }
 

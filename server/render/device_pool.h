@@ -17,6 +17,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "render/brick_data.h"
 #include "render/brick_pool.h"
 #include "render/frame_renderer.h"
 #include "render/vk_context.h"
@@ -63,11 +64,11 @@ class DevicePool {
   // A slot for key (free, else least recently used outside the current round); the key it held
   // goes to *evicted. kNone when every slot is pinned or protected.
   uint32_t allocate(uint64_t key, uint64_t* evicted);
-  // What a slot's brick holds: its raw value range and its cells' quantised ranges (cells_q: 2
-  // per cell). Changes the slot's generation.
+  // What a slot's brick holds: its raw value range and its cells' quantised ranges (cells_q:
+  // kCellRangeValues per cell, render/brick_data.h). Changes the slot's generation.
   void set_contents(uint32_t slot, std::array<float, 2> range, const uint16_t* cells_q);
   std::array<float, 2> range(uint32_t slot) const { return range_[slot]; }
-  const uint16_t* cells_q(uint32_t slot) const { return cell_q_.data() + size_t(slot) * ncells_ * 2; }
+  const uint16_t* cells_q(uint32_t slot) const { return cell_q_.data() + size_t(slot) * ncells_ * kCellRangeValues; }
   // Changes whenever the slot's contents do: sessions compare it with what they last saw.
   uint64_t generation(uint32_t slot) const { return gen_[slot]; }
   size_t cells_per_slot() const { return ncells_; }

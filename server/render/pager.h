@@ -26,7 +26,7 @@ struct LoadedBrick {
   uint32_t index = 0;            // the brick's page index
   std::vector<uint8_t> data;     // its values as the pool stores them
   std::array<float, 2> range{};  // raw value range
-  std::vector<uint16_t> cells_q; // quantised ranges of its cells, 2 per cell
+  std::vector<uint16_t> cells_q; // quantised ranges of its cells, kCellRangeValues per cell (brick_data.h)
 };
 
 struct PagerStats {

@@ -35,7 +35,8 @@ void VulkanRenderer::write_cell_extremes(uint32_t slot, uint32_t* w) {
   std::vector<double> s(ncells_, -1.0);  // the visible cells' extremes, -1 for invisible ones
   double lo = 1.0, hi = 0.0;
   for (size_t c = 0; c < ncells_; ++c) {
-    double vlo = q_min_ + q[2 * c] * step, vhi = q_min_ + q[2 * c + 1] * step;
+    // The range of what a sample in the cell reads: an extreme needs no slack.
+    double vlo = q_min_ + q[kCellRangeValues * c + 2] * step, vhi = q_min_ + q[kCellRangeValues * c + 3] * step;
     if (!cls_.visible(vlo, vhi)) continue;
     s[c] = cls_.normalised(mip ? vhi : vlo);
     lo = std::min(lo, s[c]);
@@ -69,7 +70,7 @@ void VulkanRenderer::write_cell_bits(uint32_t slot) {
   const uint16_t* q = pool_->cells_q(slot);
   double step = q_scale_ > 0 ? 1.0 / q_scale_ : 0.0;
   std::vector<uint8_t> vis(ncells_);
-  for (size_t c = 0; c < ncells_; ++c) vis[c] = cls_.visible(q_min_ + q[2 * c] * step, q_min_ + q[2 * c + 1] * step);
+  for (size_t c = 0; c < ncells_; ++c) vis[c] = cls_.visible(q_min_ + q[kCellRangeValues * c] * step, q_min_ + q[kCellRangeValues * c + 1] * step);
   std::vector<uint8_t> d = empty_radius(vis, cb_, uint8_t(gpu::CELL_RADIUS_MAX));
   constexpr size_t per_word = 32 / gpu::CELL_BITS;
   for (size_t c = 0; c < ncells_; ++c) w[c / per_word] |= uint32_t(d[c]) << (gpu::CELL_BITS * (c % per_word));

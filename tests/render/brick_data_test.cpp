@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <set>
 #include <vector>
 
 #include "gridleap_shared.h"
@@ -39,7 +40,7 @@ TEST(BrickData, CellRangesCoverEveryVoxelASampleInTheCellReads) {
   std::vector<float> v(size_t(S) * S * S);
   for (auto& x : v) x = std::uniform_real_distribution<float>(-3.0f, 5.0f)(rng);
   const double vmin = -3.0, vscale = 65535.0 / 8.0;
-  std::vector<uint16_t> q(2 * size_t(cb) * cb * cb);
+  std::vector<uint16_t> q(kCellRangeValues * size_t(cb) * cb * cb);
   cell_ranges(DType::F32, v.data(), S, cb, vmin, vscale, q.data());
   auto mm = brick_minmax(DType::F32, v.data(), v.size());
   EXPECT_EQ(mm[0], *std::min_element(v.begin(), v.end()));
@@ -62,11 +63,38 @@ TEST(BrickData, CellRangesCoverEveryVoxelASampleInTheCellReads) {
               hi = std::max(hi, w);
             }
         size_t i = size_t(cx) + cb * (size_t(cy) + cb * size_t(cz));
-        double qlo = vmin + q[2 * i] / vscale, qhi = vmin + q[2 * i + 1] / vscale;
+        double qlo = vmin + q[kCellRangeValues * i] / vscale, qhi = vmin + q[kCellRangeValues * i + 1] / vscale;
         EXPECT_LE(qlo, lo);
         EXPECT_GE(qhi, hi);
         EXPECT_LT(lo - qlo, 2 / vscale);  // conservative by at most a quantum
         EXPECT_LT(qhi - hi, 2 / vscale);
+        // The second range: the voxels trilinear samples inside the cell read, the cell's
+        // sample positions as the shader puts them (local [CELL*c, CELL*(c+1)), the brick's first
+        // cell from -0.5), voxels floor(p) and floor(p) + 1 on each axis.
+        std::set<int> reads[3];
+        for (int k = 0; k < 3; ++k) {
+          double p0 = c[k] == 0 ? -0.5 : double(gpu::CELL) * c[k];
+          for (double p = p0; p < double(gpu::CELL) * (c[k] + 1); p += 0.125) {
+            int f = int(std::floor(p)) + int(gpu::GHOST);
+            reads[k].insert(f);
+            reads[k].insert(f + 1);
+          }
+        }
+        float slo = 1e30f, shi = -1e30f;
+        for (int z : reads[2])
+          for (int y : reads[1])
+            for (int x : reads[0]) {
+              float w = v[size_t(x) + S * (size_t(y) + S * size_t(z))];
+              slo = std::min(slo, w);
+              shi = std::max(shi, w);
+            }
+        double tlo = vmin + q[kCellRangeValues * i + 2] / vscale, thi = vmin + q[kCellRangeValues * i + 3] / vscale;
+        EXPECT_LE(tlo, slo);
+        EXPECT_GE(thi, shi);
+        EXPECT_LT(slo - tlo, 2 / vscale);
+        EXPECT_LT(thi - shi, 2 / vscale);
+        EXPECT_GE(tlo, qlo);  // never wider than the range with slack
+        EXPECT_LE(thi, qhi);
       }
 }
 
@@ -106,6 +134,43 @@ TEST(Classify, VisibleExactlyWhereTheBakedTableHasOpacity) {
   EXPECT_GT(vis, 100);
   EXPECT_TRUE(c.empty(0, 50));
   EXPECT_TRUE(c.empty(130, 200));
+}
+
+// MIP shows a(m) of the largest value m: a range can change the picture only if some value at or
+// below its top has opacity (MinIP: at or above its bottom). Against a scan of the table.
+TEST(Classify, MipAndMinipRangesByTheOpacityBelowAndAbove) {
+  TransferFunction tf;
+  tf.colors = {{0.0, 1, 1, 1}, {1.0, 1, 1, 1}};
+  tf.opacity = {{0.0, 0.0}, {0.3, 0.0}, {0.31, 0.5}, {0.6, 0.5}, {0.61, 0.0}, {1.0, 0.0}};
+  auto baked = tf.bake(int(gpu::TF_ENTRIES));
+  auto any_opacity = [&](double s0, double s1) {  // entries [s0, s1] of the table, s in [0, 1]
+    for (size_t e = size_t(std::floor(s0 * (gpu::TF_ENTRIES - 1))); e <= size_t(std::ceil(s1 * (gpu::TF_ENTRIES - 1))); ++e)
+      if (baked[e][3] > 0) return true;
+    return false;
+  };
+  Classify mip, minip;
+  mip.set(tf, {0.0, 200.0});
+  minip.set(tf, {0.0, 200.0});
+  mip.set_rule(Classify::Rule::Max);
+  minip.set_rule(Classify::Rule::Min);
+  std::mt19937 rng(5);
+  int vis_mip = 0, vis_minip = 0;
+  for (int t = 0; t < 2000; ++t) {
+    double a = std::uniform_real_distribution<double>(-20, 220)(rng);
+    double b = a + std::uniform_real_distribution<double>(0, 10)(rng);
+    double sa = std::clamp(a / 200.0, 0.0, 1.0), sb = std::clamp(b / 200.0, 0.0, 1.0);
+    if (any_opacity(0.0, sb)) ASSERT_TRUE(mip.visible(a, b)) << "MIP [" << a << ", " << b << "]";
+    if (any_opacity(sa, 1.0)) ASSERT_TRUE(minip.visible(a, b)) << "MinIP [" << a << ", " << b << "]";
+    vis_mip += mip.visible(a, b);
+    vis_minip += minip.visible(a, b);
+  }
+  // Below the ramp's start nothing shows under MIP; above its end nothing under MinIP.
+  EXPECT_TRUE(mip.empty(0, 55));
+  EXPECT_TRUE(mip.visible(130, 200));  // [130, 200] passes no opacity, but values below it do
+  EXPECT_TRUE(minip.empty(130, 200));
+  EXPECT_TRUE(minip.visible(0, 55));
+  EXPECT_GT(vis_mip, 500);
+  EXPECT_GT(vis_minip, 500);
 }
 
 }  // namespace
