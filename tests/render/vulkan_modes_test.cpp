@@ -50,20 +50,21 @@ struct Both {
   ImageRGBA vk, ref;
 };
 
-Both render_both(std::shared_ptr<MemorySource> src, FrameRenderer& vk, const FrameParams& p) {
+Both render_both(std::shared_ptr<MemorySource> src, FrameRenderer& vk, const FrameParams& p,
+                 const TransferFunction& tf = test_tf()) {
   Both b;
   RendererConfig rc;
   rc.engine = Engine::Reference;
   rc.threads = 2;
   rc.brick = 16;
   auto ref = make_reference_renderer(src, rc);
-  Converged r = run_frame(*ref, persp(), test_tf(), p);
-  Converged v = run_frame(vk, persp(), test_tf(), p);
+  Converged r = run_frame(*ref, persp(), tf, p);
+  Converged v = run_frame(vk, persp(), tf, p);
   EXPECT_TRUE(r.converged && v.converged);
   b.db = covered_psnr(v.last, r.last, ref->class_layer());
   // The samples of the same frame once its bricks are resident (a cold frame's first passes
   // sample coarser levels before the ones that converge).
-  Converged warm = run_frame(vk, persp(), test_tf(), p);
+  Converged warm = run_frame(vk, persp(), tf, p);
   EXPECT_EQ(warm.passes, 1);
   b.vk_samples = warm.total.samples;
   b.ref_samples = r.total.samples;
@@ -151,6 +152,25 @@ TEST(VulkanModes, LeapingCutsSamplesOfMipAndIso) {
     EXPECT_GE(b.db, 50.0) << js;
     EXPECT_LT(double(b.vk_samples), 0.7 * double(b.ref_samples)) << js << ": " << b.vk_samples << " vs " << b.ref_samples;
   }
+}
+
+TEST(VulkanModes, MipLeapsWhatTheTfHidesBelow) {
+  // MIP shows a(m): with no opacity below 0.5, what lies there cannot change the picture (where it
+  // would become m, a(m) = 0 either way), so bricks and cells whose largest value is below it are
+  // leapt. The same frame with opacity everywhere takes more samples. (MinIP's mirror image is
+  // held by the agreement above and Classify's tests: on this source its rays stop at the zero
+  // background at once.)
+  auto src = source();
+  auto vk = make_vulkan_renderer(src, vcfg(16));
+  TransferFunction hidden = test_tf(), all = test_tf();
+  hidden.opacity = {{0.0, 0.0}, {0.5, 0.0}, {0.55, 0.4}, {1.0, 0.6}};
+  all.opacity = {{0.0, 0.05}, {1.0, 0.6}};
+  Both h = render_both(src, *vk, frame(R"({"mode": "mip"})"), hidden);
+  Both a = render_both(src, *vk, frame(R"({"mode": "mip"})"), all);
+  EXPECT_GE(h.db, 50.0);
+  EXPECT_GE(a.db, 50.0);
+  EXPECT_LT(double(h.vk_samples), 0.8 * double(a.vk_samples)) << h.vk_samples << " vs " << a.vk_samples;
+  EXPECT_EQ(h.ref_samples, a.ref_samples) << "the reference leaps nothing";
 }
 
 TEST(VulkanModes, AdaptiveModesConvergeCloseToFullResolution) {
