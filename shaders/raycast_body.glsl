@@ -145,6 +145,11 @@ bool kept(vec3 uu) {
 
 #define texel_at(slot_base, local) sample_brick(slot, slot_base, (local) + float(GHOST))
 
+// A slot's words in cell_bits (gridleap_shared.h): its cells, then the span of their extremes
+// (MIP, MinIP).
+const uint CELL_WORDS = ((BRICK / CELL) * (BRICK / CELL) * (BRICK / CELL) * CELL_BITS + 31u) / 32u;
+const uint SLOT_WORDS = CELL_WORDS + 1u;
+
 // The pool slot's first texel in the atlas (the texel buffer's sample_brick ignores it).
 vec3 slot_origin(uint slot) {
   ivec4 ps = fr.pool_slots;
@@ -155,10 +160,10 @@ vec3 slot_origin(uint slot) {
 // Rendering model section 11: a slice pixel is one sample, at the pixel's point u on the plane
 // (the march's t = 0: slices have no jitter), so it runs in straight-line code rather than
 // through the march, whose loops lavapipe runs for the whole subgroup at least once each
-// (docs/benchmarks.md, Modes). Slices classify every brick and cell
-// visible (vulkan_classification.cpp, rule All): no leaps. A missing brick is asked for (to
-// the first-miss half) and the sample taken from the finest coarser resident level, asking for
-// the missing ones between under greedy, as the march does.
+// (docs/benchmarks.md, Modes). Slices classify every brick and cell visible
+// (vulkan_classification.cpp, rule All): no leaps. A missing brick is asked for (to the
+// first-miss half) and the sample taken from the finest coarser resident level, asking for the
+// missing ones between under greedy, as the march does.
 void slice_sample(vec3 u, inout vec4 acc, inout uint flags, inout uint nsamp, inout float lod_sum, inout bool missed,
                   inout uint drops) {
   if (any(lessThan(u, vec3(0.0))) || any(greaterThan(u, vec3(1.0)))) return;
@@ -414,9 +419,7 @@ void main() {
           if (forced || (wf != PT_EMPTY && wf != PT_EMPTY_TREE)) {
             // MIP, MinIP: a resident brick whose extreme cannot move the ray's is leapt whole.
             if (mode != MODE_MIP && mode != MODE_MINIP || forced || wf != PT_RESIDENT || acc.g == 0.0) break;
-            const uint cb3 = (BRICK / CELL) * (BRICK / CELL) * (BRICK / CELL);
-            const uint cwords = (cb3 * CELL_BITS + 31u) / 32u;
-            uint sw = cell_bits[(w & PT_SLOT_MASK) * (cwords + 1u) + cwords];
+            uint sw = cell_bits[(w & PT_SLOT_MASK) * SLOT_WORDS + CELL_WORDS];
             if (mode == MODE_MIP ? float(sw >> 16u) * (1.0 / 65535.0) > acc.r : float(sw & 0xFFFFu) * (1.0 / 65535.0) < acc.r) break;
           }
           flags |= RAY_LEAPT;
@@ -448,12 +451,11 @@ void main() {
         uint m = 1u << es;
         float fb = float(b);
         const uint cb = BRICK / CELL;
-        const uint cwords = (cb * cb * cb * CELL_BITS + 31u) / 32u;
-        uint cell_base = slot * (cwords + 1u);
+        uint cell_base = slot * SLOT_WORDS;
         // MIP, MinIP: the span of the brick's cell extremes (gridleap_shared.h).
         vec2 span = vec2(0.0);
         if (mode == MODE_MIP || mode == MODE_MINIP) {
-          uint sw = cell_bits[cell_base + cwords];
+          uint sw = cell_bits[cell_base + CELL_WORDS];
           span = vec2(float(sw & 0xFFFFu), float(sw >> 16u)) * (1.0 / 65535.0);
         }
         bvec3 dpos = greaterThan(du, vec3(0.0));
