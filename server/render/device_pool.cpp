@@ -257,7 +257,7 @@ void DevicePool::upload(const std::vector<std::pair<size_t, uint32_t>>& copies) 
   if (buffer_) {
     std::vector<VkBufferCopy> regions;
     for (auto [j, slot] : copies) regions.push_back({j * dev_slot_bytes_, uint64_t(slot) * dev_slot_bytes_, dev_slot_bytes_});
-    ctx_->run_once([&](VkCommandBuffer cb) {
+    ctx_->submit_upload([&](VkCommandBuffer cb) {
       vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT,
                          VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT);
       vkCmdCopyBuffer(cb, staging_.get(), pool_buf_.get(), uint32_t(regions.size()), regions.data());
@@ -275,7 +275,7 @@ void DevicePool::upload(const std::vector<std::pair<size_t, uint32_t>>& copies) 
     r.imageExtent = {uint32_t(S_), uint32_t(S_), uint32_t(S_)};
     regions.push_back(r);
   }
-  ctx_->run_once([&](VkCommandBuffer cb) {
+  ctx_->submit_upload([&](VkCommandBuffer cb) {
     atlas_barrier(cb, atlas_.get(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
                   VK_ACCESS_TRANSFER_WRITE_BIT);

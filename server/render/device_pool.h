@@ -88,10 +88,17 @@ class DevicePool {
   // Marks of raycast passes, increasing across every session (so LRU compares them).
   uint32_t next_pass_mark();
 
-  uint8_t* staging() { return staging_.as<uint8_t>(); }
+  // The staging memory, once the device has finished the last upload from it.
+  uint8_t* staging() {
+    ctx_->wait_upload();
+    return staging_.as<uint8_t>();
+  }
   size_t staging_slots() const { return staging_slots_; }
-  // Copies staging slots to pool slots (pairs of staging index, pool slot), and waits.
+  // Copies staging slots to pool slots (pairs of staging index, pool slot) without waiting:
+  // passes submitted after it sample the new contents; staging() waits for it (released by
+  // its fence, not by a wait on each submission).
   void upload(const std::vector<std::pair<size_t, uint32_t>>& copies);
+  ~DevicePool() { ctx_->wait_upload(); }
 
   // The descriptor of the pool's binding (BIND_POOL or BIND_POOL_BUFFER).
   VkDescriptorImageInfo image_info() const;

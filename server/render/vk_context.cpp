@@ -183,8 +183,10 @@ Context::Context(bool validation, int device_index) : validation_(validation) {
     cai.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
     cai.commandBufferCount = 1;
     GL_VK(vkAllocateCommandBuffers(device_, &cai, &cmd_));
+    GL_VK(vkAllocateCommandBuffers(device_, &cai, &upload_cmd_));
     VkFenceCreateInfo fci{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
     GL_VK(vkCreateFence(device_, &fci, nullptr, &fence_));
+    GL_VK(vkCreateFence(device_, &fci, nullptr, &upload_fence_));
     pipelines_ = std::make_unique<PipelineLibrary>(*this);
   } catch (...) {
     release();
@@ -199,6 +201,7 @@ void Context::release() {
   if (device_) {
     vkDeviceWaitIdle(device_);
     if (fence_) vkDestroyFence(device_, fence_, nullptr);
+    if (upload_fence_) vkDestroyFence(device_, upload_fence_, nullptr);
     if (cmd_pool_) vkDestroyCommandPool(device_, cmd_pool_, nullptr);
     vkDestroyDevice(device_, nullptr);
   }
@@ -210,6 +213,7 @@ void Context::release() {
   if (instance_) vkDestroyInstance(instance_, nullptr);
   device_ = VK_NULL_HANDLE;
   fence_ = VK_NULL_HANDLE;
+  upload_fence_ = VK_NULL_HANDLE;
   cmd_pool_ = VK_NULL_HANDLE;
   messenger_ = VK_NULL_HANDLE;
   instance_ = VK_NULL_HANDLE;
@@ -279,6 +283,24 @@ void Context::submit_and_wait(VkCommandBuffer cb) {
   VkResult r = vkWaitForFences(device_, 1, &fence_, VK_TRUE, 600ull * 1000 * 1000 * 1000);
   if (r == VK_TIMEOUT) throw Error("vulkan: a submission did not finish within 600 s");
   if (r < 0) throw_vk("vkWaitForFences", r);
+}
+
+void Context::submit_upload_locked() {
+  GL_VK(vkEndCommandBuffer(upload_cmd_));
+  VkSubmitInfo si{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+  si.commandBufferCount = 1;
+  si.pCommandBuffers = &upload_cmd_;
+  GL_VK(vkResetFences(device_, 1, &upload_fence_));
+  GL_VK(vkQueueSubmit(queue_, 1, &si, upload_fence_));
+  upload_pending_ = true;
+}
+
+void Context::wait_upload_locked() {
+  if (!upload_pending_) return;
+  VkResult r = vkWaitForFences(device_, 1, &upload_fence_, VK_TRUE, 600ull * 1000 * 1000 * 1000);
+  if (r == VK_TIMEOUT) throw Error("vulkan: an upload did not finish within 600 s");
+  if (r < 0) throw_vk("vkWaitForFences", r);
+  upload_pending_ = false;
 }
 
 void memory_barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags src_access,

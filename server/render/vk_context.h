@@ -67,8 +67,31 @@ class Context {
   VkCommandBuffer begin_commands();
   void submit_and_wait(VkCommandBuffer cb);
 
+  // Records with fn into the upload command buffer and submits it without waiting for it:
+  // the host goes on (page-table edits, tile ranges, the raycast's recording) while the device
+  // copies. Later submissions on the queue see its writes when fn ends with a barrier into their
+  // stage (submission order spans submissions). One upload is in flight at a time: this and
+  // wait_upload() wait for the one before, whose staging memory is free only then.
+  template <typename F>
+  void submit_upload(F&& fn) {
+    std::lock_guard<std::mutex> lk(submit_mu_);
+    wait_upload_locked();
+    GL_VK(vkResetCommandBuffer(upload_cmd_, 0));
+    VkCommandBufferBeginInfo bi{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+    bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+    GL_VK(vkBeginCommandBuffer(upload_cmd_, &bi));
+    fn(upload_cmd_);
+    submit_upload_locked();
+  }
+  void wait_upload() {
+    std::lock_guard<std::mutex> lk(submit_mu_);
+    wait_upload_locked();
+  }
+
  private:
   void release();
+  void submit_upload_locked();
+  void wait_upload_locked();
   bool validation_ = false;
   VkInstance instance_ = VK_NULL_HANDLE;
   VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;
@@ -82,6 +105,9 @@ class Context {
   VkCommandPool cmd_pool_ = VK_NULL_HANDLE;
   VkCommandBuffer cmd_ = VK_NULL_HANDLE;
   VkFence fence_ = VK_NULL_HANDLE;
+  VkCommandBuffer upload_cmd_ = VK_NULL_HANDLE;
+  VkFence upload_fence_ = VK_NULL_HANDLE;
+  bool upload_pending_ = false;  // under submit_mu_
   std::mutex msg_mu_;
   std::vector<std::string> messages_;
   std::mutex submit_mu_;

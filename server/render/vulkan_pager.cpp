@@ -131,9 +131,9 @@ void VulkanRenderer::apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& p
   // Not cut to the free slots: bricks found empty once read take none, and on sparse data most
   // loads are such (applying stops below when the pool has no slot left).
   const size_t staging_slots = pool_->staging_slots();
-  uint8_t* stage = pool_->staging();
   auto t_up = Clock::now();
   for (size_t base = 0; base < bricks.size(); base += staging_slots) {
+    uint8_t* stage = pool_->staging();  // free once the device has copied the batch before
     size_t n = std::min(staging_slots, bricks.size() - base);
     std::vector<std::pair<size_t, uint32_t>> copies;
     std::vector<std::pair<uint32_t, uint32_t>> words;
