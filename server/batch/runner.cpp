@@ -165,73 +165,148 @@ nlohmann::json read_manifest(const std::string& out_dir) {
   }
 }
 
-RunResult run_batch(const Job& job, const RunOptions& opts) {
-  auto t_start = std::chrono::steady_clock::now();
-  RunResult res;
-  res.frames_total = job.frames();
-  // Opened first, so a missing or corrupt dataset leaves no output folder behind.
-  std::shared_ptr<BrickSource> src = opts.source ? opts.source : open_source(job.dataset, job.cache_mb << 20);
+namespace {
+
+// The frames of this shard still to render and those a resume may skip, as their indices.
+struct FramePlan {
+  std::vector<int> todo, skipped;
+};
+
+// A killed run leaves write_file_atomic's temporaries (".NAME.tmp.XXXXXX"). Frames of this
+// shard are written by no one else, and the manifest only under the lock the caller holds.
+void remove_stale_temporaries(const Job& job, const RunOptions& opts) {
   std::error_code ec;
-  fs::create_directories(opts.out_dir, ec);
-  if (ec) throw Error(opts.out_dir + ": cannot create the output folder: " + ec.message());
+  for (const auto& e : fs::directory_iterator(opts.out_dir, ec)) {
+    std::string n = e.path().filename().string();
+    auto tmp = n.find(".tmp.");
+    if (n.size() < 2 || n[0] != '.' || tmp == std::string::npos) continue;
+    std::string target = n.substr(1, tmp - 1);
+    bool ours = target == kManifest;
+    if (!ours && target.rfind("frame_", 0) == 0) {
+      int idx = std::atoi(target.c_str() + 6);
+      ours = target == job.frame_name(idx) && opts.shard.owns(idx);
+    }
+    if (ours) fs::remove(e.path(), ec);
+  }
+}
 
-  std::vector<int> todo;
-  std::vector<int> skipped;
-  {
-    ManifestLock lock(opts.out_dir);
-    nlohmann::json m = read_manifest(opts.out_dir);
-    std::map<int, std::string> done;  // index -> checksum
-    if (!m.empty()) {
-      if (m.value("job_digest", "") != job.digest && !m["frames"].empty())
-        throw UsageError(opts.out_dir + "/" + kManifest + ": belongs to another job (digest " +
-                         m.value("job_digest", "?") + ", this job " + job.digest +
-                         "); use another folder");
-      for (auto& f : m["frames"]) done[f["index"].get<int>()] = f.value("sha256", "");
-    } else {
-      write_manifest(opts.out_dir, fresh_manifest(job));
-    }
-    // A killed run leaves write_file_atomic's temporaries (".NAME.tmp.XXXXXX"). Frames of this
-    // shard are written by no one else, and the manifest only under the lock we hold.
-    for (const auto& e : fs::directory_iterator(opts.out_dir, ec)) {
-      std::string n = e.path().filename().string();
-      auto tmp = n.find(".tmp.");
-      if (n.size() < 2 || n[0] != '.' || tmp == std::string::npos) continue;
-      std::string target = n.substr(1, tmp - 1);
-      bool ours = target == kManifest;
-      if (!ours && target.rfind("frame_", 0) == 0) {
-        int idx = std::atoi(target.c_str() + 6);
-        ours = target == job.frame_name(idx) && opts.shard.owns(idx);
-      }
-      if (ours) fs::remove(e.path(), ec);
-    }
-    for (int i = 0; i < job.frames(); ++i) {
-      if (!opts.shard.owns(i)) continue;
-      auto it = done.find(i);
-      bool intact = opts.resume && it != done.end() &&
-                    sha256_file((fs::path(opts.out_dir) / job.frame_name(i)).string()) == it->second;
-      (intact ? skipped : todo).push_back(i);
+// Under the manifest lock: refuses another job's folder, starts the manifest of a new one, and
+// sorts this shard's frames into those to render and those already written intact.
+FramePlan plan_frames(const Job& job, const RunOptions& opts) {
+  FramePlan plan;
+  ManifestLock lock(opts.out_dir);
+  nlohmann::json m = read_manifest(opts.out_dir);
+  std::map<int, std::string> done;  // index -> checksum
+  if (!m.empty()) {
+    if (m.value("job_digest", "") != job.digest && !m["frames"].empty())
+      throw UsageError(opts.out_dir + "/" + kManifest + ": belongs to another job (digest " +
+                       m.value("job_digest", "?") + ", this job " + job.digest +
+                       "); use another folder");
+    for (auto& f : m["frames"]) done[f["index"].get<int>()] = f.value("sha256", "");
+  } else {
+    write_manifest(opts.out_dir, fresh_manifest(job));
+  }
+  remove_stale_temporaries(job, opts);
+  for (int i = 0; i < job.frames(); ++i) {
+    if (!opts.shard.owns(i)) continue;
+    auto it = done.find(i);
+    bool intact = opts.resume && it != done.end() &&
+                  sha256_file((fs::path(opts.out_dir) / job.frame_name(i)).string()) == it->second;
+    (intact ? plan.skipped : plan.todo).push_back(i);
+  }
+  return plan;
+}
+
+std::shared_ptr<FrameCopy> copy_frame(const FrameRenderer& renderer, const Job& job) {
+  auto frame = std::make_shared<FrameCopy>();
+  frame->image = renderer.image();
+  for (const auto& l : job.layers) {
+    if (l == "depth") frame->layers["depth"] = renderer.depth_layer();
+    if (l == "lod") frame->layers["lod"] = renderer.lod_layer();
+    if (l == "classification") frame->layers["classification"] = renderer.class_layer();
+  }
+  return frame;
+}
+
+std::vector<uint8_t> encode_frame(const Job& job, const FrameCopy& frame, const Camera& cam,
+                                  const TransferFunction& tf, int i,
+                                  const std::string& dataset_label) {
+  if (job.format != ImageFormat::Exr) return encode_png(frame.image, job.background);
+  ExrExtras ex;
+  ex.layers = frame.layers;
+  // Only what the frame depends on goes in the header (no time, host or path), so a
+  // frame's bytes are the same whoever renders it and whenever.
+  ex.attributes["gridleap.camera"] = camera_json(cam).dump();
+  ex.attributes["gridleap.tf_digest"] = tf_digest(tf);
+  ex.attributes["gridleap.dataset"] = dataset_label;
+  ex.attributes["gridleap.version"] = GRIDLEAP_VERSION;
+  ex.attributes["gridleap.frame"] = std::to_string(i);
+  return encode_exr(frame.image, ex);
+}
+
+// Encodes, hashes, writes and records rendered frames, one at a time (so the manifest stays
+// in frame order), and keeps the run's counts, progress and frame times.
+class FrameWriter {
+ public:
+  FrameWriter(const Job& job, const RunOptions& opts, size_t to_render, RunResult& res)
+      : job_(job), opts_(opts), to_render_(to_render), res_(res),
+        dataset_label_(job.spec["dataset"].get<std::string>()),
+        bar_("batch", to_render, opts.progress_bar), t_prev_(std::chrono::steady_clock::now()) {}
+
+  // Frame i, the n-th of this run's frames.
+  void write(int i, size_t n, const FrameCopy& frame, const FrameStats& st, const Camera& cam,
+             const TransferFunction& tf) {
+    std::vector<uint8_t> bytes = encode_frame(job_, frame, cam, tf, i, dataset_label_);
+    std::string name = job_.frame_name(i);
+    write_file_atomic((fs::path(opts_.out_dir) / name).string(), bytes);
+    // A frame's time: from the end of the last frame's render to the end of its own write
+    // (with the overlap, the sum over frames is the job's wall time).
+    auto t_now = std::chrono::steady_clock::now();
+    double ms = std::chrono::duration<double, std::milli>(t_now - t_prev_).count();
+    t_prev_ = t_now;
+    rendered_ms_ += ms;
+    nlohmann::json entry = {{"index", i},
+                            {"file", name},
+                            {"sha256", sha256_hex(bytes)},
+                            {"bytes", bytes.size()},
+                            {"converged", st.converged},
+                            {"passes", st.passes},
+                            {"ms", ms},
+                            {"camera", camera_json(cam)},
+                            {"tf_digest", tf_digest(tf)},
+                            {"stats", st.total.to_json()}};
+    record_frame(opts_.out_dir, job_, entry);
+    ++res_.rendered;
+    if (!st.converged) ++res_.not_converged;
+    bar_.add(1);
+    if (opts_.on_event) {
+      double eta = rendered_ms_ / double(n + 1) * double(to_render_ - n - 1) / 1000;
+      opts_.on_event({{"event", "frame"}, {"frame", i}, {"file", name}, {"converged", st.converged},
+                      {"passes", st.passes}, {"ms", ms}, {"done", n + 1}, {"to_render", to_render_},
+                      {"eta_s", eta}});
     }
   }
-  res.skipped = int(skipped.size());
-  if (opts.on_event)
-    opts.on_event({{"event", "start"}, {"frames_total", job.frames()}, {"shard", {opts.shard.k, opts.shard.n}},
-                   {"to_render", todo.size()}, {"skipped", skipped.size()}, {"job_digest", job.digest}});
-  if (todo.empty()) {
-    res.seconds = ms_since(t_start) / 1000;
-    if (opts.on_event) opts.on_event({{"event", "done"}, {"rendered", 0}, {"skipped", res.skipped}, {"seconds", res.seconds}});
-    return res;
-  }
 
+  void finish() { bar_.finish(); }
+
+ private:
+  const Job& job_;
+  const RunOptions& opts_;
+  const size_t to_render_;
+  RunResult& res_;
+  const std::string dataset_label_;
+  Progress bar_;
+  std::chrono::steady_clock::time_point t_prev_;
+  double rendered_ms_ = 0;
+};
+
+// Renders the planned frames in order, each written while the next renders.
+void render_frames(const Job& job, const RunOptions& opts, const std::shared_ptr<BrickSource>& src,
+                   const std::vector<int>& todo, RunResult& res) {
   std::unique_ptr<FrameRenderer> renderer;
   const auto range = src->info().value_range;
-  const std::string dataset_label = job.spec["dataset"].get<std::string>();
-
-  Progress bar("batch", todo.size(), opts.progress_bar);
-  double rendered_ms = 0;
-  // Frame n is encoded, hashed, written and recorded on another thread while frame n + 1
-  // renders; one at a time, so the manifest stays in frame order.
+  FrameWriter writer(job, opts, todo.size(), res);
   std::future<void> writing;
-  auto t_prev = std::chrono::steady_clock::now();
   for (size_t n = 0; n < todo.size(); ++n) {
     int i = todo[n];
     const Camera& cam = job.cameras[size_t(i)];
@@ -247,62 +322,41 @@ RunResult run_batch(const Job& job, const RunOptions& opts) {
       params.preview = 0;  // a preview pages in a cold renderer's bricks; a warm one has them
     }
     FrameStats st = render_frame(*renderer, cam, tf, params);
-    auto frame = std::make_shared<FrameCopy>();
-    frame->image = renderer->image();
-    for (const auto& l : job.layers) {
-      if (l == "depth") frame->layers["depth"] = renderer->depth_layer();
-      if (l == "lod") frame->layers["lod"] = renderer->lod_layer();
-      if (l == "classification") frame->layers["classification"] = renderer->class_layer();
-    }
+    std::shared_ptr<FrameCopy> frame = copy_frame(*renderer, job);
     if (writing.valid()) writing.get();  // rethrows the last frame's write error
-    writing = std::async(std::launch::async, [&, i, n, frame, st, cam, tf] {
-      std::vector<uint8_t> bytes;
-      if (job.format == ImageFormat::Exr) {
-        ExrExtras ex;
-        ex.layers = frame->layers;
-        // Only what the frame depends on goes in the header (no time, host or path), so a
-        // frame's bytes are the same whoever renders it and whenever.
-        ex.attributes["gridleap.camera"] = camera_json(cam).dump();
-        ex.attributes["gridleap.tf_digest"] = tf_digest(tf);
-        ex.attributes["gridleap.dataset"] = dataset_label;
-        ex.attributes["gridleap.version"] = GRIDLEAP_VERSION;
-        ex.attributes["gridleap.frame"] = std::to_string(i);
-        bytes = encode_exr(frame->image, ex);
-      } else {
-        bytes = encode_png(frame->image, job.background);
-      }
-      std::string name = job.frame_name(i);
-      write_file_atomic((fs::path(opts.out_dir) / name).string(), bytes);
-      // A frame's time: from the end of the last frame's render to the end of its own write
-      // (with the overlap, the sum over frames is the job's wall time).
-      auto t_now = std::chrono::steady_clock::now();
-      double ms = std::chrono::duration<double, std::milli>(t_now - t_prev).count();
-      t_prev = t_now;
-      rendered_ms += ms;
-      nlohmann::json entry = {{"index", i},
-                              {"file", name},
-                              {"sha256", sha256_hex(bytes)},
-                              {"bytes", bytes.size()},
-                              {"converged", st.converged},
-                              {"passes", st.passes},
-                              {"ms", ms},
-                              {"camera", camera_json(cam)},
-                              {"tf_digest", tf_digest(tf)},
-                              {"stats", st.total.to_json()}};
-      record_frame(opts.out_dir, job, entry);
-      ++res.rendered;
-      if (!st.converged) ++res.not_converged;
-      bar.add(1);
-      if (opts.on_event) {
-        double eta = rendered_ms / double(n + 1) * double(todo.size() - n - 1) / 1000;
-        opts.on_event({{"event", "frame"}, {"frame", i}, {"file", name}, {"converged", st.converged},
-                       {"passes", st.passes}, {"ms", ms}, {"done", n + 1}, {"to_render", todo.size()},
-                       {"eta_s", eta}});
-      }
+    writing = std::async(std::launch::async, [&writer, i, n, frame, st, cam, tf] {
+      writer.write(i, n, *frame, st, cam, tf);
     });
   }
   if (writing.valid()) writing.get();
-  bar.finish();
+  writer.finish();
+}
+
+}  // namespace
+
+RunResult run_batch(const Job& job, const RunOptions& opts) {
+  auto t_start = std::chrono::steady_clock::now();
+  RunResult res;
+  res.frames_total = job.frames();
+  // Opened first, so a missing or corrupt dataset leaves no output folder behind.
+  std::shared_ptr<BrickSource> src = opts.source ? opts.source : open_source(job.dataset, job.cache_mb << 20);
+  std::error_code ec;
+  fs::create_directories(opts.out_dir, ec);
+  if (ec) throw Error(opts.out_dir + ": cannot create the output folder: " + ec.message());
+
+  const FramePlan plan = plan_frames(job, opts);
+  const std::vector<int>& todo = plan.todo;
+  res.skipped = int(plan.skipped.size());
+  if (opts.on_event)
+    opts.on_event({{"event", "start"}, {"frames_total", job.frames()}, {"shard", {opts.shard.k, opts.shard.n}},
+                   {"to_render", todo.size()}, {"skipped", plan.skipped.size()}, {"job_digest", job.digest}});
+  if (todo.empty()) {
+    res.seconds = ms_since(t_start) / 1000;
+    if (opts.on_event) opts.on_event({{"event", "done"}, {"rendered", 0}, {"skipped", res.skipped}, {"seconds", res.seconds}});
+    return res;
+  }
+
+  render_frames(job, opts, src, todo, res);
   res.seconds = ms_since(t_start) / 1000;
   if (opts.on_event)
     opts.on_event({{"event", "done"}, {"rendered", res.rendered}, {"skipped", res.skipped},

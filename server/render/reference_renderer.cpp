@@ -4,25 +4,17 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <future>
 #include <limits>
-#include <list>
-#include <mutex>
-#include <unordered_map>
-#include <unordered_set>
 
 #include "core/error.h"
 #include "core/thread_pool.h"
 #include "core/volume.h"
 #include "render/level_choice.h"
+#include "render/reference_brick_cache.h"
 #include "render/render_params.h"
 
 namespace gridleap {
 namespace {
-
-// Two ghost voxels: a trilinear sample at c needs floor(c) and floor(c)+1, and the central
-// differences at c +- 1 reach one voxel further on each side; the brick is chosen by floor(c).
-constexpr int kGhost = 2;
 
 // Debug classification colours per class code, as the paper's Figure 3: green leapt (empty),
 // blue saturated, red sampled densely; rays that missed the volume stay transparent.
@@ -33,113 +25,9 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-struct Brick {
-  std::vector<float> v;  // (b + 2g)^3 values of one level, x fastest
-};
-using BrickPtr = std::shared_ptr<const Brick>;
-
-// Render bricks of every level read on demand, shared by the row workers, bounded in bytes (LRU).
-// A brick being read by one worker is waited for by the others rather than read twice.
-class BrickCache {
- public:
-  BrickCache(std::shared_ptr<BrickSource> src, int b, uint64_t max_bytes)
-      : src_(std::move(src)), b_(b), edge_(b + 2 * kGhost) {
-    const auto& info = src_->info();
-    uint64_t offset = 0;
-    for (const LevelDesc& l : info.levels) {
-      Dims3 g = brick_grid(l.dims, b);
-      grids_.push_back(g);
-      offsets_.push_back(offset);
-      offset += uint64_t(g[0] * g[1] * g[2]);
-    }
-    if (grids_.empty()) {  // a source without a level table: level 0 only
-      grids_.push_back(brick_grid(info.dims, b));
-      offsets_.push_back(0);
-    }
-    brick_bytes_ = uint64_t(edge_) * edge_ * edge_ * sizeof(float);
-    max_entries_ = std::max<uint64_t>(1, max_bytes / brick_bytes_);
-  }
-
-  int brick() const { return b_; }
-  int edge() const { return edge_; }
-  uint64_t brick_bytes() const { return brick_bytes_; }
-
-  BrickPtr get(int level, int64_t bx, int64_t by, int64_t bz) {
-    const Dims3& g = grids_[size_t(level)];
-    uint64_t key = offsets_[size_t(level)] + uint64_t(bx + g[0] * (by + g[1] * bz));
-    std::promise<BrickPtr> prom;
-    std::shared_future<BrickPtr> fut;
-    uint64_t id = 0;
-    {
-      std::lock_guard<std::mutex> lk(mu_);
-      touched_.insert(key);
-      auto it = map_.find(key);
-      if (it != map_.end()) {
-        lru_.splice(lru_.begin(), lru_, it->second.lru);
-        fut = it->second.fut;
-      } else {
-        id = ++next_id_;
-        fut = prom.get_future().share();
-        lru_.push_front(key);
-        map_.emplace(key, Entry{fut, lru_.begin(), id});
-        // Holders of an evicted brick keep it alive through their shared_ptr.
-        while (map_.size() > max_entries_) {
-          map_.erase(lru_.back());
-          lru_.pop_back();
-        }
-        ++loaded_;
-      }
-    }
-    if (id != 0) {
-      try {
-        auto br = std::make_shared<Brick>();
-        const auto& info = src_->info();
-        size_t n = size_t(edge_) * edge_ * edge_;
-        std::vector<uint8_t> raw(n * dtype_size(info.dtype));
-        src_->read_brick(level, {bx, by, bz}, b_, kGhost, raw.data());
-        br->v.resize(n);
-        for (size_t i = 0; i < n; ++i) br->v[i] = float(load_voxel(raw.data(), info.dtype, i));
-        prom.set_value(std::move(br));
-      } catch (...) {
-        prom.set_exception(std::current_exception());
-        // Forget the failed read so a later frame tries again.
-        std::lock_guard<std::mutex> lk(mu_);
-        auto it = map_.find(key);
-        if (it != map_.end() && it->second.id == id) {
-          lru_.erase(it->second.lru);
-          map_.erase(it);
-        }
-      }
-    }
-    return fut.get();
-  }
-
-  // Bricks touched and read since the last call.
-  void take_counts(uint64_t* touched, uint64_t* loaded) {
-    std::lock_guard<std::mutex> lk(mu_);
-    *touched = touched_.size();
-    *loaded = loaded_;
-    touched_.clear();
-    loaded_ = 0;
-  }
-
- private:
-  struct Entry {
-    std::shared_future<BrickPtr> fut;
-    std::list<uint64_t>::iterator lru;
-    uint64_t id;
-  };
-  std::shared_ptr<BrickSource> src_;
-  int b_, edge_;
-  std::vector<Dims3> grids_;
-  std::vector<uint64_t> offsets_;  // first key of each level
-  uint64_t brick_bytes_ = 0, max_entries_ = 1;
-  std::mutex mu_;
-  std::unordered_map<uint64_t, Entry> map_;
-  std::list<uint64_t> lru_;
-  std::unordered_set<uint64_t> touched_;
-  uint64_t loaded_ = 0, next_id_ = 0;
-};
+using reference::BrickCache;
+using reference::BrickPtr;
+using reference::kGhost;
 
 // Reconstruction of one level at a time for one worker: remembers the brick it last used.
 class Sampler {
@@ -263,6 +151,83 @@ bool kept(const ModeParams& m, const glm::dvec3& p, const glm::dvec3& u) {
   return true;
 }
 
+// Where the ray o + t·d enters and leaves the box [-h, h], from t = 0 on; false if it misses.
+bool box_span(const glm::dvec3& o, const glm::dvec3& d, const glm::dvec3& h, double* t0_out,
+              double* t1_out) {
+  double t0 = -std::numeric_limits<double>::infinity();
+  double t1 = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    if (d[a] == 0.0) {
+      if (o[a] < -h[a] || o[a] > h[a]) return false;
+      continue;
+    }
+    double ta = (-h[a] - o[a]) / d[a], tb = (h[a] - o[a]) / d[a];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+  t0 = std::max(t0, 0.0);
+  *t0_out = t0;
+  *t1_out = t1;
+  return t1 > t0;
+}
+
+// What one ray has gathered so far.
+struct RayAccum {
+  double C[3] = {0, 0, 0}, A = 0;
+  float depth = std::numeric_limits<float>::infinity();
+  bool dense = false, saturated = false;
+  // DVR: levels weighted by what each sample adds to A; the other modes: each sample's level.
+  double lod_sum = 0;
+  uint64_t taken = 0;
+  // MIP / MinIP: the extreme s so far; iso: the previous kept sample's value and t.
+  double m = 0, v_prev = 0, t_prev = 0;
+  bool have_m = false, have_prev = false;
+};
+
+// The ray on the level it samples now; changes whenever the level does.
+struct RayLevel {
+  int level = -1;
+  glm::dvec3 n = glm::dvec3(1.0), to_world = glm::dvec3(1.0);
+  // c = u·n − 0.5 with u = (o + t·d + h)/(2h), as one affine function of t.
+  glm::dvec3 c_at0 = glm::dvec3(0.0), c_per_t = glm::dvec3(0.0);
+  double rel = 0;  // the sample spacing over δ
+};
+
+// Model section 5's light: a head light (l = h = -direction); gradients shorter than grad_eps
+// leave a sample unshaded.
+struct Lighting {
+  glm::dvec3 l;
+  double grad_eps;
+};
+
+// The shaded colour of a sample at clamped voxel coordinates cc (model section 5).
+std::array<double, 3> shade(const Sampler& sm, const Lighting& li, const RayLevel& rl,
+                            std::array<double, 3> rgb, const glm::dvec3& cc) {
+  glm::dvec3 g;
+  for (int ax = 0; ax < 3; ++ax) {
+    glm::dvec3 e(0.0);
+    e[ax] = 1.0;
+    g[ax] = (sm.value(cc + e) - sm.value(cc - e)) / 2.0;
+  }
+  double gl = glm::length(g);
+  if (gl >= li.grad_eps && gl > 0) {
+    // The normal is the world-space gradient's: anisotropic voxels tilt it.
+    glm::dvec3 gw = g * rl.to_world;
+    glm::dvec3 nn = -gw / glm::length(gw);
+    double ndl = std::abs(glm::dot(nn, li.l));  // h = l, so n.h = n.l
+    double diffuse = 0.3 + 0.7 * ndl, spec = 0.2 * std::pow(ndl, 20.0);
+    for (int ch = 0; ch < 3; ++ch) rgb[ch] = rgb[ch] * diffuse + spec;
+  }
+  return rgb;
+}
+
+// MIP / MinIP: keeps the extreme s.
+void take_extreme(RayAccum& acc, Mode mode, double s) {
+  if (!acc.have_m || (mode == Mode::Mip ? s > acc.m : s < acc.m)) acc.m = s;
+  acc.have_m = acc.dense = true;
+}
+
 class ReferenceRenderer final : public FrameRenderer {
  public:
   ReferenceRenderer(std::shared_ptr<BrickSource> src, const RendererConfig& cfg)
@@ -377,164 +342,152 @@ class ReferenceRenderer final : public FrameRenderer {
   uint64_t trace(Sampler& sm, const CameraFrame& fr, int px, int py) {
     const int W = params_.width, H = params_.height;
     Ray ray = camera_ray(cam_, fr, px, py, W, H);
-    const glm::dvec3 o = ray.origin, d = ray.dir, h = geo_.half;
-    double t0 = -std::numeric_limits<double>::infinity();
-    double t1 = std::numeric_limits<double>::infinity();
-    for (int a = 0; a < 3; ++a) {
-      if (d[a] == 0.0) {
-        if (o[a] < -h[a] || o[a] > h[a]) return 0;
-        continue;
-      }
-      double ta = (-h[a] - o[a]) / d[a], tb = (h[a] - o[a]) / d[a];
-      if (ta > tb) std::swap(ta, tb);
-      t0 = std::max(t0, ta);
-      t1 = std::min(t1, tb);
-    }
-    t0 = std::max(t0, 0.0);
-    if (!(t1 > t0)) return 0;
+    double t0 = 0, t1 = 0;
+    if (!box_span(ray.origin, ray.dir, geo_.half, &t0, &t1)) return 0;
+    const double jit =
+        params_.modes.jitter ? pixel_jitter(uint32_t(px) + uint32_t(W) * uint32_t(py)) : 0.5;
+    RayAccum acc = march(sm, ray, t0, t1, jit);
+    write_pixel(px, py, acc);
+    return acc.taken;
+  }
 
-    const SourceInfo& info = src_->info();
+  // The samples of the ray over [t0, t1), composited as the mode asks.
+  RayAccum march(Sampler& sm, const Ray& ray, double t0, double t1, double jit) {
+    const glm::dvec3 o = ray.origin, d = ray.dir;
     const double delta_step = params_.step * geo_.delta;  // Δ
     // "1e-6 of the value range": the dataset's range, whatever window the TF shows.
     const auto& vr = src_->info().value_range;
-    const double grad_eps = 1e-6 * std::abs(vr[1] - vr[0]);
-    const glm::dvec3 l = -d;  // head light: l = h = -direction
-    double C[3] = {0, 0, 0}, A = 0;
-    float depth = std::numeric_limits<float>::infinity();
-    bool dense = false, saturated = false;
+    const Lighting li{-d, 1e-6 * std::abs(vr[1] - vr[0])};
     const ModeParams& md = params_.modes;
     const bool cut = !md.clip.empty() || md.crop.has_value();
-    const double jit = md.jitter ? pixel_jitter(uint32_t(px) + uint32_t(W) * uint32_t(py)) : 0.5;
-    uint64_t taken = 0;
     // The level of detail of each sample and where the samples lie: render/level_choice.h.
     const LevelChoice& lc = *levels_;
     auto t_of = [&](uint64_t q) { return t0 + (double(q) + jit) * delta_step; };
-    // DVR: levels weighted by what each sample adds to A; the other modes: each sample's level.
-    double lod_sum = 0;
-    int cur_level = -1;
-    glm::dvec3 n(1.0), to_world(1.0), c_at0(0.0), c_per_t(0.0);  // set at the first sample
-    double rel = 0;  // the sample spacing over δ
-    // The shaded colour of a sample at clamped voxel coordinates cc (model section 5).
-    auto shade = [&](std::array<double, 3> rgb, const glm::dvec3& cc) {
-      glm::dvec3 g;
-      for (int ax = 0; ax < 3; ++ax) {
-        glm::dvec3 e(0.0);
-        e[ax] = 1.0;
-        g[ax] = (sm.value(cc + e) - sm.value(cc - e)) / 2.0;
-      }
-      double gl = glm::length(g);
-      if (gl >= grad_eps && gl > 0) {
-        // The normal is the world-space gradient's: anisotropic voxels tilt it.
-        glm::dvec3 gw = g * to_world;
-        glm::dvec3 nn = -gw / glm::length(gw);
-        double ndl = std::abs(glm::dot(nn, l));  // h = l, so n.h = n.l
-        double diffuse = 0.3 + 0.7 * ndl, spec = 0.2 * std::pow(ndl, 20.0);
-        for (int ch = 0; ch < 3; ++ch) rgb[ch] = rgb[ch] * diffuse + spec;
-      }
-      return rgb;
-    };
-    // MIP / MinIP: the extreme s so far; iso: the previous kept sample's value and t.
-    double m = 0, v_prev = 0, t_prev = 0;
-    bool have_m = false, have_prev = false;
+    RayAccum acc;
+    RayLevel rl;  // set at the first sample
     for (uint64_t k = 0;;) {
       int L = 0;
       k = lc.next_sample(k, t_of, &L);
       const double t = t_of(k);
       if (!(t < t1)) break;
       const uint64_t stride = uint64_t(1) << lc.stride_log2(L);
-      if (L != cur_level) {
-        cur_level = L;
-        const Dims3& dims = L < int(info.levels.size()) ? info.levels[size_t(L)].dims : info.dims;
-        n = {double(dims[0]), double(dims[1]), double(dims[2])};
-        // Voxel units to world units per axis: a voxel of axis a is 2·half_a/n_a wide.
-        to_world = n / (2.0 * h);
-        c_at0 = (o + h) / (2.0 * h) * n - 0.5;
-        c_per_t = d / (2.0 * h) * n;
-        rel = params_.step * double(stride);
-        sm.set_level(L, dims);
-      }
+      if (L != rl.level) enter_level(sm, ray, L, stride, &rl);
       k += stride;
-      // c = u·n − 0.5 with u = (o + t·d + h)/(2h), as one affine function of t.
-      glm::dvec3 c = c_at0 + t * c_per_t;
-      if (cut && !kept(md, o + t * d, (c + 0.5) / n)) {
-        have_prev = false;  // a cut-away sample adds nothing and pairs with nothing
+      glm::dvec3 c = rl.c_at0 + t * rl.c_per_t;
+      if (cut && !kept(md, o + t * d, (c + 0.5) / rl.n)) {
+        acc.have_prev = false;  // a cut-away sample adds nothing and pairs with nothing
         continue;
       }
-      ++taken;
+      ++acc.taken;
       glm::dvec3 cc = sm.bind(c);
       double v = sm.value(cc);
       double s = normalise(v);
-      if (md.mode != Mode::Dvr) lod_sum += L;
+      if (md.mode != Mode::Dvr) acc.lod_sum += L;
       if (md.mode == Mode::Mip || md.mode == Mode::Minip) {
-        if (!have_m || (md.mode == Mode::Mip ? s > m : s < m)) m = s;
-        have_m = dense = true;
+        take_extreme(acc, md.mode, s);
         continue;
       }
-      if (md.mode == Mode::Iso) {
-        const double iso = *md.iso;
-        bool hit = have_prev && (v_prev - iso) * (v - iso) <= 0 && v_prev != v;
-        if (!hit) {
-          have_prev = true;
-          v_prev = v;
-          t_prev = t;
-          continue;
-        }
-        // Model section 8: the crossing between the two samples, shaded on the level of the later.
-        double ts = t_prev + (t - t_prev) * (iso - v_prev) / (v - v_prev);
-        glm::dvec3 cs = sm.bind(c_at0 + ts * c_per_t);
-        auto rgb = shade(piecewise(tf_.colors, normalise(iso)), cs);
-        for (int ch = 0; ch < 3; ++ch) C[ch] = rgb[ch];
-        A = 1;
-        depth = float(ts);
-        dense = saturated = true;
+      if (md.mode == Mode::Iso ? take_iso(sm, li, rl, v, t, acc)
+                               : take_dvr(sm, li, rl, s, cc, t, L, acc))
         break;
-      }
-      double a = piecewise(tf_.opacity, s)[0];
-      if (a <= 0) continue;
-      dense = true;
-      double alpha = a >= 1 ? 1.0 : 1.0 - std::pow(1.0 - a, rel);
-      auto rgb = piecewise(tf_.colors, s);
-      if (params_.shading) rgb = shade(rgb, cc);
-      double w = (1.0 - A) * alpha;
-      lod_sum += w * L;
-      for (int ch = 0; ch < 3; ++ch) C[ch] += w * rgb[ch];
-      A += w;
-      if (A >= 0.5 && std::isinf(depth)) depth = float(t);
-      if (A >= params_.ert) {
-        saturated = true;
-        break;
-      }
     }
-    if (have_m) {
+    if (acc.have_m) {
       // Model section 8: opacity of the extreme without the step correction.
-      A = piecewise(tf_.opacity, m)[0];
-      auto rgb = piecewise(tf_.colors, m);
-      for (int ch = 0; ch < 3; ++ch) C[ch] = A * rgb[ch];
+      acc.A = piecewise(tf_.opacity, acc.m)[0];
+      auto rgb = piecewise(tf_.colors, acc.m);
+      for (int ch = 0; ch < 3; ++ch) acc.C[ch] = acc.A * rgb[ch];
     }
+    return acc;
+  }
+
+  // Makes level L (sampled every `stride` steps) the ray's.
+  void enter_level(Sampler& sm, const Ray& ray, int L, uint64_t stride, RayLevel* rl) {
+    const SourceInfo& info = src_->info();
+    const glm::dvec3 o = ray.origin, d = ray.dir, h = geo_.half;
+    rl->level = L;
+    const Dims3& dims = L < int(info.levels.size()) ? info.levels[size_t(L)].dims : info.dims;
+    rl->n = {double(dims[0]), double(dims[1]), double(dims[2])};
+    // Voxel units to world units per axis: a voxel of axis a is 2·half_a/n_a wide.
+    rl->to_world = rl->n / (2.0 * h);
+    rl->c_at0 = (o + h) / (2.0 * h) * rl->n - 0.5;
+    rl->c_per_t = d / (2.0 * h) * rl->n;
+    rl->rel = params_.step * double(stride);
+    sm.set_level(L, dims);
+  }
+
+  // Iso: the sample of value v at t against the previous one; true once the surface is hit.
+  bool take_iso(Sampler& sm, const Lighting& li, const RayLevel& rl, double v, double t,
+                RayAccum& acc) {
+    const double iso = *params_.modes.iso;
+    bool hit = acc.have_prev && (acc.v_prev - iso) * (v - iso) <= 0 && acc.v_prev != v;
+    if (!hit) {
+      acc.have_prev = true;
+      acc.v_prev = v;
+      acc.t_prev = t;
+      return false;
+    }
+    // Model section 8: the crossing between the two samples, shaded on the level of the later.
+    double ts = acc.t_prev + (t - acc.t_prev) * (iso - acc.v_prev) / (v - acc.v_prev);
+    glm::dvec3 cs = sm.bind(rl.c_at0 + ts * rl.c_per_t);
+    auto rgb = shade(sm, li, rl, piecewise(tf_.colors, normalise(iso)), cs);
+    for (int ch = 0; ch < 3; ++ch) acc.C[ch] = rgb[ch];
+    acc.A = 1;
+    acc.depth = float(ts);
+    acc.dense = acc.saturated = true;
+    return true;
+  }
+
+  // DVR: composites the sample of normalised value s at t (clamped voxel coordinates cc, level
+  // L); true once the ray is saturated (early ray termination).
+  bool take_dvr(const Sampler& sm, const Lighting& li, const RayLevel& rl, double s,
+                const glm::dvec3& cc, double t, int L, RayAccum& acc) {
+    double a = piecewise(tf_.opacity, s)[0];
+    if (a <= 0) return false;
+    acc.dense = true;
+    double alpha = a >= 1 ? 1.0 : 1.0 - std::pow(1.0 - a, rl.rel);
+    auto rgb = piecewise(tf_.colors, s);
+    if (params_.shading) rgb = shade(sm, li, rl, rgb, cc);
+    double w = (1.0 - acc.A) * alpha;
+    acc.lod_sum += w * L;
+    for (int ch = 0; ch < 3; ++ch) acc.C[ch] += w * rgb[ch];
+    acc.A += w;
+    if (acc.A >= 0.5 && std::isinf(acc.depth)) acc.depth = float(t);
+    if (acc.A >= params_.ert) {
+      acc.saturated = true;
+      return true;
+    }
+    return false;
+  }
+
+  // The ray's colour, depth, level and class into the frame's image and layers.
+  void write_pixel(int px, int py, const RayAccum& acc) {
+    const int W = params_.width;
+    const ModeParams& md = params_.modes;
     size_t idx = size_t(py) * W + px;
-    depth_[idx] = depth;
+    depth_[idx] = acc.depth;
     // DVR: the mean level of the samples weighted by what each added to A (the level of what
     // the pixel shows); the other modes: the mean level of the samples taken. As the Vulkan
     // renderer's layer.
-    const bool shows = md.mode == Mode::Dvr ? A > 0 : taken > 0;
-    const float mean_lod = !shows ? 0.0f : md.mode == Mode::Dvr ? float(lod_sum / A) : float(lod_sum / double(taken));
+    const bool shows = md.mode == Mode::Dvr ? acc.A > 0 : acc.taken > 0;
+    const float mean_lod = !shows                 ? 0.0f
+                           : md.mode == Mode::Dvr ? float(acc.lod_sum / acc.A)
+                                                  : float(acc.lod_sum / double(acc.taken));
     lod_[idx] = mean_lod;
-    class_[idx] = taken == 0 ? 0.0f : saturated ? 2.0f : dense ? 3.0f : 1.0f;
+    class_[idx] = acc.taken == 0 ? 0.0f : acc.saturated ? 2.0f : acc.dense ? 3.0f : 1.0f;
     float* out = image_.px(px, py);
     switch (params_.debug) {
       case DebugView::None:
-        for (int ch = 0; ch < 3; ++ch) out[ch] = float(C[ch]);
-        out[3] = float(A);
+        for (int ch = 0; ch < 3; ++ch) out[ch] = float(acc.C[ch]);
+        out[3] = float(acc.A);
         break;
       case DebugView::Classification: {
         std::copy(kColours[int(class_[idx])], kColours[int(class_[idx])] + 4, out);
         break;
       }
       case DebugView::Lod:
-        if (shows) lod_colour(mean_lod, lc.levels(), out);
+        if (shows) lod_colour(mean_lod, levels_->levels(), out);
         break;
     }
-    return taken;
   }
 
   std::shared_ptr<BrickSource> src_;
