@@ -84,7 +84,13 @@ GLP_CONST(uint, FRAME_JITTER, 0x1000u); // samples shifted by the pixel's PCG ha
 GLP_CONST(uint, MAX_CLIP_PLANES, 6u);
 // MIP and MinIP (not the other modes): a cell holds, instead of its empty radius, its largest
 // (MIP) or smallest (MinIP) normalised value quantised conservatively to CELL_RADIUS_MAX steps,
-// so that a ray leaps a cell that cannot change its extreme.
+// so that a ray leaps a cell that cannot change its extreme; the end value (MIP 0, MinIP
+// CELL_RADIUS_MAX) marks a cell the TF makes invisible at and below its largest value (above its
+// smallest), leapt by every ray. The others are steps of the brick's own span: after a slot's
+// cell words, one word holds [lo, hi] (16-bit unorms of s, lo rounded down, hi up) over its
+// visible cells' extremes; a MIP cell q in 1..15 is at most lo + (hi - lo)(q - 1)/14, a MinIP cell
+// q in 0..14 at least lo + (hi - lo) q/14. A ray leaps the whole brick when hi (MIP) or lo
+// (MinIP) cannot move its extreme.
 
 GLP_CONST(uint, MAX_LEVELS, 24u);
 GLP_CONST(uint, MAX_PROBES, 10u);   // hash-table probes before a request is dropped
@@ -121,7 +127,7 @@ struct FrameUniforms {
   vec4 right;      // xyz r, w aspect W/H
   vec4 up;         // xyz u, w orthographic view height
   vec4 half_size;  // xyz half of the world box, w reference step delta
-  vec4 params;     // x step (finest voxels), y ert, zw unused
+  vec4 params;     // x step (finest voxels), y ert, z 1 where the frame writes out_layers, w unused
   vec4 value_map;  // x, y: s = texel*x + y; z: gradient threshold (in texel units); w unused
   vec4 pool_inv;   // xyz 1 / atlas texel dims, w unused
   ivec4 pool_slots;// slots per atlas axis, w slot edge (b + 2g)

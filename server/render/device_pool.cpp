@@ -160,7 +160,7 @@ DevicePool::DevicePool(std::shared_ptr<vk::Context> ctxp, const DevicePoolSpec& 
   GL_CHECK(spec.brick % int(gpu::CELL) == 0);
   int cb = spec.brick / int(gpu::CELL);
   ncells_ = size_t(cb) * cb * cb;
-  cell_q_.assign(n * ncells_ * 2, 0);
+  cell_q_.assign(n * ncells_ * kCellRangeValues, 0);
   gen_.assign(n, 0);
   size_t staging_bytes = std::min<size_t>(size_t(64) << 20, std::max<size_t>(dev_slot_bytes_, spec.budget_mb << 20));
   staging_slots_ = std::max<size_t>(1, staging_bytes / dev_slot_bytes_);
@@ -207,9 +207,11 @@ uint32_t DevicePool::source_id(const std::shared_ptr<BrickSource>& src) {
           gen_[s] = next_gen_++;
         }
       sources_[i] = src;
+      learned_[i].clear();
       return i;
     }
   sources_.push_back(src);
+  learned_.emplace_back();
   return uint32_t(sources_.size() - 1);
 }
 
@@ -229,7 +231,7 @@ uint32_t DevicePool::allocate(uint64_t key, uint64_t* evicted) {
 
 void DevicePool::set_contents(uint32_t slot, std::array<float, 2> range, const uint16_t* cells_q) {
   range_[slot] = range;
-  std::copy_n(cells_q, ncells_ * 2, cell_q_.data() + size_t(slot) * ncells_ * 2);
+  std::copy_n(cells_q, ncells_ * kCellRangeValues, cell_q_.data() + size_t(slot) * ncells_ * kCellRangeValues);
   gen_[slot] = next_gen_++;
 }
 
@@ -255,7 +257,7 @@ void DevicePool::upload(const std::vector<std::pair<size_t, uint32_t>>& copies) 
   if (buffer_) {
     std::vector<VkBufferCopy> regions;
     for (auto [j, slot] : copies) regions.push_back({j * dev_slot_bytes_, uint64_t(slot) * dev_slot_bytes_, dev_slot_bytes_});
-    ctx_->run_once([&](VkCommandBuffer cb) {
+    ctx_->submit_upload([&](VkCommandBuffer cb) {
       vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT,
                          VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT);
       vkCmdCopyBuffer(cb, staging_.get(), pool_buf_.get(), uint32_t(regions.size()), regions.data());
@@ -273,7 +275,7 @@ void DevicePool::upload(const std::vector<std::pair<size_t, uint32_t>>& copies) 
     r.imageExtent = {uint32_t(S_), uint32_t(S_), uint32_t(S_)};
     regions.push_back(r);
   }
-  ctx_->run_once([&](VkCommandBuffer cb) {
+  ctx_->submit_upload([&](VkCommandBuffer cb) {
     atlas_barrier(cb, atlas_.get(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
                   VK_ACCESS_TRANSFER_WRITE_BIT);

@@ -17,6 +17,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "render/brick_data.h"
 #include "render/brick_pool.h"
 #include "render/frame_renderer.h"
 #include "render/vk_context.h"
@@ -57,17 +58,22 @@ class DevicePool {
   static uint32_t source_of(uint64_t key) { return uint32_t(key >> 32); }
   static uint32_t brick_of_key(uint64_t key) { return uint32_t(key); }
 
+  // The value ranges of a source's bricks read so far, by any renderer: a brick found empty
+  // under a TF is not read again by the next session on the dataset (the store's index gives
+  // only its disk brick's range, which is wider).
+  std::unordered_map<uint32_t, std::array<float, 2>>& learned(uint32_t source) { return learned_[source]; }
+
   BrickPool& slots_lru() { return slots_; }
   // The slot holding key, or BrickPool::kNone.
   uint32_t find(uint64_t key) const;
   // A slot for key (free, else least recently used outside the current round); the key it held
   // goes to *evicted. kNone when every slot is pinned or protected.
   uint32_t allocate(uint64_t key, uint64_t* evicted);
-  // What a slot's brick holds: its raw value range and its cells' quantised ranges (cells_q: 2
-  // per cell). Changes the slot's generation.
+  // What a slot's brick holds: its raw value range and its cells' quantised ranges (cells_q:
+  // kCellRangeValues per cell, render/brick_data.h). Changes the slot's generation.
   void set_contents(uint32_t slot, std::array<float, 2> range, const uint16_t* cells_q);
   std::array<float, 2> range(uint32_t slot) const { return range_[slot]; }
-  const uint16_t* cells_q(uint32_t slot) const { return cell_q_.data() + size_t(slot) * ncells_ * 2; }
+  const uint16_t* cells_q(uint32_t slot) const { return cell_q_.data() + size_t(slot) * ncells_ * kCellRangeValues; }
   // Changes whenever the slot's contents do: sessions compare it with what they last saw.
   uint64_t generation(uint32_t slot) const { return gen_[slot]; }
   size_t cells_per_slot() const { return ncells_; }
@@ -82,10 +88,17 @@ class DevicePool {
   // Marks of raycast passes, increasing across every session (so LRU compares them).
   uint32_t next_pass_mark();
 
-  uint8_t* staging() { return staging_.as<uint8_t>(); }
+  // The staging memory, once the device has finished the last upload from it.
+  uint8_t* staging() {
+    ctx_->wait_upload();
+    return staging_.as<uint8_t>();
+  }
   size_t staging_slots() const { return staging_slots_; }
-  // Copies staging slots to pool slots (pairs of staging index, pool slot), and waits.
+  // Copies staging slots to pool slots (pairs of staging index, pool slot) without waiting:
+  // passes submitted after it sample the new contents; staging() waits for it (released by
+  // its fence, not by a wait on each submission).
   void upload(const std::vector<std::pair<size_t, uint32_t>>& copies);
+  ~DevicePool() { ctx_->wait_upload(); }
 
   // The descriptor of the pool's binding (BIND_POOL or BIND_POOL_BUFFER).
   VkDescriptorImageInfo image_info() const;
@@ -114,6 +127,7 @@ class DevicePool {
   uint64_t next_gen_ = 1;
   uint32_t pass_mark_ = 0;
   std::vector<std::weak_ptr<BrickSource>> sources_;  // index: source id
+  std::vector<std::unordered_map<uint32_t, std::array<float, 2>>> learned_;  // index: source id
   uint32_t next_claimant_ = 1;
   std::unordered_map<uint64_t, uint32_t> claims_;                // key -> claimant
   std::unordered_map<uint32_t, std::vector<uint64_t>> claimed_;  // claimant -> its keys

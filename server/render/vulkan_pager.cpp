@@ -24,7 +24,7 @@ void VulkanRenderer::load_coarsest() {
 void VulkanRenderer::map_slot(uint32_t s, uint32_t i) {
   uint32_t* pt = pages();
   auto r = pool_->range(s);
-  learned_[i] = r;
+  learned()[i] = r;
   if (have_tf_ && cls_.empty(r[0], r[1])) {
     pt[i] = gpu::PT_EMPTY;
     return;
@@ -69,7 +69,7 @@ void VulkanRenderer::load_brick(uint32_t i, LoadedBrick& out) const {
   void* vals = buffer_pool_ ? static_cast<void*>(scratch.data()) : out.data.data();
   src_->read_brick(L, bk, b_, int(gpu::GHOST), vals);
   out.range = brick_minmax(info_.dtype, vals, slot_voxels_);
-  out.cells_q.resize(ncells_ * 2);
+  out.cells_q.resize(ncells_ * kCellRangeValues);
   cell_ranges(info_.dtype, vals, S_, cb_, q_min_, q_scale_, out.cells_q.data());
   if (info_.dtype == DType::I16) {
     auto* v = static_cast<uint16_t*>(vals);
@@ -98,7 +98,7 @@ std::vector<uint32_t> VulkanRenderer::to_load(const std::vector<uint32_t>& indic
     }
     if (!pin && have_tf_) {
       std::optional<std::array<double, 2>> r;
-      if (auto it = learned_.find(i); it != learned_.end()) {
+      if (auto it = learned().find(i); it != learned().end()) {
         r = std::array<double, 2>{it->second[0], it->second[1]};
       } else if (!(w & gpu::PT_MISSING_NONEMPTY)) {
         int L;
@@ -131,9 +131,9 @@ void VulkanRenderer::apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& p
   // Not cut to the free slots: bricks found empty once read take none, and on sparse data most
   // loads are such (applying stops below when the pool has no slot left).
   const size_t staging_slots = pool_->staging_slots();
-  uint8_t* stage = pool_->staging();
   auto t_up = Clock::now();
   for (size_t base = 0; base < bricks.size(); base += staging_slots) {
+    uint8_t* stage = pool_->staging();  // free once the device has copied the batch before
     size_t n = std::min(staging_slots, bricks.size() - base);
     std::vector<std::pair<size_t, uint32_t>> copies;
     std::vector<std::pair<uint32_t, uint32_t>> words;
@@ -142,7 +142,7 @@ void VulkanRenderer::apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& p
     for (size_t j = 0; j < n; ++j) {
       LoadedBrick& lb = bricks[base + j];
       uint32_t i = lb.index;
-      learned_[i] = lb.range;
+      learned()[i] = lb.range;
       // Loaded for an earlier frame or TF, and resident or classified since: nothing to do.
       if (!pin && flag_of(pt[i]) != gpu::PT_MISSING) continue;
       if (uint32_t have = pool_->find(DevicePool::key(source_id_, i)); !pin && have != BrickPool::kNone) {
