@@ -81,6 +81,10 @@ GLP_CONST(uint, MODE_ISO, 3u);
 GLP_CONST(uint, MODE_SLICE, 4u);
 GLP_CONST(uint, FRAME_CUT, 0x800u);     // clip planes or a crop box (section 9): ModeUniforms
 GLP_CONST(uint, FRAME_JITTER, 0x1000u); // samples shifted by the pixel's PCG hash (section 10)
+// The frame writes no depth, level and class layers (a stream's): out_layers is a token buffer.
+// A pipeline constant, not a uniform: lavapipe recompiles shaders per value of a uniform that
+// decides a branch (its uniform inlining), which made every pass slower and grew the heap.
+GLP_CONST(uint, FRAME_NO_LAYERS, 0x2000u);
 GLP_CONST(uint, MAX_CLIP_PLANES, 6u);
 // MIP and MinIP (not the other modes): a cell holds, instead of its empty radius, its largest
 // (MIP) or smallest (MinIP) normalised value quantised conservatively to CELL_RADIUS_MAX steps,
@@ -127,7 +131,7 @@ struct FrameUniforms {
   vec4 right;      // xyz r, w aspect W/H
   vec4 up;         // xyz u, w orthographic view height
   vec4 half_size;  // xyz half of the world box, w reference step delta
-  vec4 params;     // x step (finest voxels), y ert, z 1 where the frame writes out_layers, w unused
+  vec4 params;     // x step (finest voxels), y ert, zw unused
   vec4 value_map;  // x, y: s = texel*x + y; z: gradient threshold (in texel units); w unused
   vec4 pool_inv;   // xyz 1 / atlas texel dims, w unused
   ivec4 pool_slots;// slots per atlas axis, w slot edge (b + 2g)

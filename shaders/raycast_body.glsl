@@ -647,7 +647,7 @@ void main() {
       outc = shows ? vec4(1.0, clamp(1.0 - f, 0.0, 1.0), clamp(1.0 - 2.0 * f, 0.0, 1.0), 1.0) : vec4(0);
     }
     out_color[idx] = outc;
-    if (fr.params.z != 0.0)
+    if ((FRAME_FLAGS & FRAME_NO_LAYERS) == 0u)
       out_layers[idx] = vec4((flags & RAY_HAS_DEPTH) != 0u ? depth : uintBitsToFloat(0x7F800000u),
                              mean_lod, float(cls), 0.0);
     // Only a ray that lacked data runs again (the next pass runs the listed ones; a frame's

@@ -35,6 +35,7 @@ uint32_t VulkanRenderer::frame_flags() const {
   if (p_.strategy == Strategy::Greedy) flags |= gpu::FRAME_GREEDY;
   if (p_.debug == DebugView::Classification) flags |= gpu::FRAME_DEBUG_CLASS;
   if (p_.debug == DebugView::Lod) flags |= gpu::FRAME_DEBUG_LOD;
+  if (!p_.layers) flags |= gpu::FRAME_NO_LAYERS;
   // A frame's first pass starts every ray afresh: its pipeline reads no ray state (and the
   // buffer needs no clearing), and writes every ray's.
   if (reset_rays_) flags |= gpu::FRAME_FRESH;
@@ -51,7 +52,7 @@ void VulkanRenderer::write_uniforms(int rw, int rh) {
   u.right = {float(cf.r.x), float(cf.r.y), float(cf.r.z), float(double(p_.width) / p_.height)};
   u.up = {float(cf.u.x), float(cf.u.y), float(cf.u.z), float(cam_.height)};
   u.half_size = {float(geo.half.x), float(geo.half.y), float(geo.half.z), float(geo.delta)};
-  u.params = {float(p_.step), float(p_.ert), p_.layers ? 1.0f : 0.0f, 0};
+  u.params = {float(p_.step), float(p_.ert), 0, 0};
   auto r = cls_.tf().effective_range(info_.value_range);
   double span = r[1] - r[0];
   double vs = span != 0 ? vf_.scale / span : 0.0, vo = span != 0 ? (vf_.offset - r[0]) / span : 0.0;
