@@ -606,6 +606,7 @@ def main():
     os.chdir(ROOT)
     rec = load_record(a.out)
     if not a.table_only:
+        names = expand(a.only) if a.only else []  # a bad name is the first thing to say
         a.gridleap = os.path.abspath(a.gridleap)
         if not os.access(a.gridleap, os.X_OK):
             sys.exit(f"record.py: --gridleap: {a.gridleap} is not an executable")
@@ -617,7 +618,7 @@ def main():
             rec["benches"][name] = import_row(spec, commits, log)
         imported = {s.partition("=")[0] for s in a.import_row}
         failed = []
-        for name in expand(a.only) if a.only else []:
+        for name in names:
             if name in imported:
                 continue
             try:
