@@ -4,6 +4,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <immintrin.h>
 #include <type_traits>
 #include <vector>
 
@@ -51,6 +52,58 @@ inline uint8_t mandelbulb(double px, double py, double pz) {
   // escape-time shells rather than a haze filling the box.
   if (it >= kBulbIterations) return 255;
   return it <= 1 ? 0 : uint8_t((it - 1) * 255 / kBulbIterations);
+}
+
+// mandelbulb() for a row of points (xs[i], y, z), four at a time in AVX2 lanes: the same IEEE
+// operations in the same order (no FMA), so the same bytes as the scalar loop, 2-3x sooner.
+// A coarse brick generates 8 finer voxels per voxel (kProceduralSupersampleLevels), which makes
+// this loop the cost of a procedural frame.
+using v4d = double __attribute__((vector_size(32)));
+using v4l = int64_t __attribute__((vector_size(32)));
+
+__attribute__((target("avx2"))) void mandelbulb_row_avx2(const double* xs, double py, double pz, int64_t n,
+                                                         uint8_t* out) {
+  int64_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    v4d px;
+    std::memcpy(&px, xs + i, sizeof px);
+    const v4d pyv = px * 0 + py, pzv = px * 0 + pz;
+    v4d x = px, y = pyv, z = pzv;
+    v4l it = {0, 0, 0, 0};
+    v4l live = {-1, -1, -1, -1};
+    for (int k = 0; k < kBulbIterations; ++k) {
+      v4d x2 = x * x, y2 = y * y, z2 = z * z;
+      live &= ~(x2 + y2 + z2 > 4.0);  // NaN stays live, as in the scalar loop
+      if (!(live[0] | live[1] | live[2] | live[3])) break;
+      it -= live;
+      v4d x4 = x2 * x2, y4 = y2 * y2, z4 = z2 * z2;
+      v4d k3 = x2 + z2;
+      v4d k1 = x4 + y4 + z4 - 6.0 * y2 * z2 - 6.0 * x2 * y2 + 2.0 * z2 * x2;
+      v4d k4 = x2 - y2 + z2;
+      v4d k2 = 1.0 / (v4d)_mm256_sqrt_pd((__m256d)(k3 * k3 * k3 * k3 * k3 * k3 * k3));
+      v4d nx = 64.0 * x * y * z * (x2 - z2) * k4 * (x4 - 6.0 * x2 * z2 + z4) * k1 * k2;
+      v4d ny = -16.0 * y2 * k3 * k4 * k4 + k1 * k1;
+      v4d nz = -8.0 * y * k4 * (x4 * x4 - 28.0 * x4 * x2 * z2 + 70.0 * x4 * z4 - 28.0 * x2 * z2 * z4 + z4 * z4) *
+               k1 * k2;
+      v4l axis = ~(k3 > 0.0);  // on the polar axis the power is r^8 along +y
+      nx = axis ? 0.0 : nx;
+      ny = axis ? k1 * k1 : ny;
+      nz = axis ? 0.0 : nz;
+      x = live ? px + nx : x;
+      y = live ? pyv + ny : y;
+      z = live ? pzv + nz : z;
+    }
+    for (int l = 0; l < 4; ++l) {
+      int64_t t = it[l];
+      out[i + l] = t >= kBulbIterations ? 255 : t <= 1 ? 0 : uint8_t((t - 1) * 255 / kBulbIterations);
+    }
+  }
+  for (; i < n; ++i) out[i] = mandelbulb(xs[i], py, pz);
+}
+
+void mandelbulb_row(const double* xs, double py, double pz, int64_t n, uint8_t* out) {
+  if (__builtin_cpu_supports("avx2")) return mandelbulb_row_avx2(xs, py, pz, n, out);
+  for (int64_t i = 0; i < n; ++i) out[i] = mandelbulb(xs[i], py, pz);
 }
 
 // Marschner and Lobb (1994), fM = 6, alpha = 0.25, on [-1, 1]^3.
@@ -217,7 +270,12 @@ class ProceduralSource : public BrickSource {
     size_t o = 0;
     for (int64_t k = 0; k < len[2]; ++k)
       for (int64_t j = 0; j < len[1]; ++j)
-        for (int64_t i = 0; i < len[0]; ++i) v[o++] = sample<T>(c[0][i], c[1][j], c[2][k]);
+        if constexpr (std::is_same_v<T, uint8_t>) {
+          mandelbulb_row(c[0].data(), c[1][j], c[2][k], len[0], &v[o]);
+          o += size_t(len[0]);
+        } else {
+          for (int64_t i = 0; i < len[0]; ++i) v[o++] = sample<T>(c[0][i], c[1][j], c[2][k]);
+        }
     // lo is even on every halved axis, so the box's pairs are the level's children.
     for (int L = base + 1; L <= level; ++L) {
       const auto& h = info_.levels[L].halved;
