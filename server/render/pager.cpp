@@ -56,7 +56,7 @@ void Pager::work() {
   if (errno == 0) setpriority(PRIO_PROCESS, id_t(tid), std::min(19, nice_now + 5));
   std::unique_lock<std::mutex> lk(mu_);
   for (;;) {
-    cv_work_.wait(lk, [&] { return stop_ || (!queue_.empty() && ready_.size() + loading_ < max_ready_); });
+    cv_work_.wait(lk, [&] { return stop_ || (!queue_.empty() && ready_full_ + loading_ < max_ready_); });
     if (stop_) return;
     uint32_t index = queue_.front();
     queue_.pop_front();
@@ -80,6 +80,7 @@ void Pager::work() {
       if (!error_) error_ = err;
     } else {
       ++stats_.bricks;
+      ready_full_ += !b.data.empty();
       ready_.push_back(std::move(b));
     }
     cv_done_.notify_all();
@@ -97,6 +98,7 @@ std::vector<LoadedBrick> Pager::take(size_t max) {
     }
     while (!ready_.empty() && out.size() < max) {
       pending_.erase(ready_.front().index);
+      ready_full_ -= !ready_.front().data.empty();
       out.push_back(std::move(ready_.front()));
       ready_.pop_front();
     }
@@ -108,7 +110,7 @@ std::vector<LoadedBrick> Pager::take(size_t max) {
 bool Pager::wait_idle(std::chrono::milliseconds timeout) {
   std::unique_lock<std::mutex> lk(mu_);
   // Idle for a waiter: nothing left to load, or nothing that can load before bricks are taken.
-  auto done = [&] { return error_ || (loading_ == 0 && (queue_.empty() || ready_.size() >= max_ready_)); };
+  auto done = [&] { return error_ || (loading_ == 0 && (queue_.empty() || ready_full_ >= max_ready_)); };
   if (timeout.count() < 0) {
     cv_done_.wait(lk, done);
     return true;

@@ -5,7 +5,8 @@
 // function (read a brick through the host cache, in the pool's format), and applies what has
 // loaded to its pool and page table between passes.
 //
-// Bounded: at most `max_ready` loaded bricks wait to be taken (the workers stop meanwhile), and
+// Bounded: at most `max_ready` loaded bricks with data wait to be taken (the workers stop
+// meanwhile; a brick the load function left without data, found empty, costs no place), and
 // a new request list replaces the bricks not yet started, so a camera that moves on never leaves
 // a backlog of bricks nobody needs any more.
 #include <array>
@@ -24,7 +25,7 @@ namespace gridleap {
 
 struct LoadedBrick {
   uint32_t index = 0;            // the brick's page index
-  std::vector<uint8_t> data;     // its values as the pool stores them
+  std::vector<uint8_t> data;     // its values as the pool stores them; none: empty under the TF
   std::array<float, 2> range{};  // raw value range
   std::vector<uint16_t> cells_q; // quantised ranges of its cells, kCellRangeValues per cell (brick_data.h)
 };
@@ -76,6 +77,7 @@ class Pager {
   std::unordered_set<uint32_t> pending_;  // queued, loading or ready
   size_t loading_ = 0;
   std::deque<LoadedBrick> ready_;
+  size_t ready_full_ = 0;  // of ready_, those with data
   std::exception_ptr error_;
   PagerStats stats_;
   bool stop_ = false;

@@ -98,6 +98,7 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
                                          : Classify::Rule::Opacity,
                 md.iso.value_or(0));
   have_tf_ = true;
+  load_cls_.store(std::make_shared<const Classify>(cls_));
 
   // Bricks in the pool and those read before are classified here from their known ranges
   // (bounded by what was loaded); everything else becomes missing until the background pass or

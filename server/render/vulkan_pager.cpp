@@ -58,7 +58,7 @@ void VulkanRenderer::sync_pool() {
 // Reads brick `i` as the pool stores it (int16 shifted to uint16, corner records for the texel
 // buffer), with the value ranges of the brick and of its cells. Runs on the pager's threads and
 // the workers: reads only what the constructor fixed.
-void VulkanRenderer::load_brick(uint32_t i, LoadedBrick& out) const {
+void VulkanRenderer::load_brick(uint32_t i, LoadedBrick& out, bool may_drop) const {
   int L;
   Dims3 bk;
   GL_CHECK(layout_.decode(i, &L, &bk));
@@ -69,6 +69,13 @@ void VulkanRenderer::load_brick(uint32_t i, LoadedBrick& out) const {
   void* vals = buffer_pool_ ? static_cast<void*>(scratch.data()) : out.data.data();
   src_->read_brick(L, bk, b_, int(gpu::GHOST), vals);
   out.range = brick_minmax(info_.dtype, vals, slot_voxels_);
+  if (may_drop) {
+    std::shared_ptr<const Classify> cls = load_cls_.load();
+    if (cls && cls->empty(out.range[0], out.range[1])) {
+      out.data = {};
+      return;
+    }
+  }
   out.cells_q.resize(ncells_ * kCellRangeValues);
   cell_ranges(info_.dtype, vals, S_, cb_, q_min_, q_scale_, out.cells_q.data());
   if (info_.dtype == DType::I16) {
@@ -120,7 +127,7 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
   std::vector<uint32_t> todo = to_load(indices, ps, pin);
   std::vector<LoadedBrick> bricks(todo.size());
   auto t_read = Clock::now();
-  workers_.parallel_for(todo.size(), [&](size_t j) { load_brick(todo[j], bricks[j]); });
+  workers_.parallel_for(todo.size(), [&](size_t j) { load_brick(todo[j], bricks[j], false); });
   ps.load_ms += ms_since(t_read);
   apply_loaded(bricks, ps, pin);
 }
@@ -151,6 +158,10 @@ void VulkanRenderer::apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& p
         continue;
       }
       bool empty = have_tf_ && cls_.empty(lb.range[0], lb.range[1]);
+      if (lb.data.empty()) {  // empty under the TF it was loaded with; a newer TF asks again
+        if (empty) words.push_back({i, gpu::PT_EMPTY});
+        continue;
+      }
       if (empty && !pin) {
         words.push_back({i, gpu::PT_EMPTY});
         continue;

@@ -103,7 +103,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   // 128, wait to be taken (host memory per session stays small beside the shared pool). Passes
   // that wait for every brick (page_wait_ms < 0) take up to a staging buffer's worth at once.
   size_t max_ready = cfg_.page_wait_ms < 0 ? pool_->staging_slots() : std::min<size_t>(pool_->staging_slots(), 128);
-  pager_ = std::make_unique<Pager>([this](uint32_t i, LoadedBrick& out) { load_brick(i, out); }, workers_.size(),
+  pager_ = std::make_unique<Pager>([this](uint32_t i, LoadedBrick& out) { load_brick(i, out, true); }, workers_.size(),
                                    max_ready);
   pager_seen_ = pager_->stats();
   {

@@ -83,7 +83,8 @@ class VulkanRenderer final : public FrameRenderer {
   // Of the requested bricks, those that must be read: the others are mapped from the pool or
   // classified empty from known ranges on the way. Under the pool's lock.
   std::vector<uint32_t> to_load(const std::vector<uint32_t>& indices, PassStats& ps, bool pin);
-  void load_brick(uint32_t index, LoadedBrick& out) const;
+  // may_drop: a brick empty under the TF of the moment keeps only its range (loaded.h).
+  void load_brick(uint32_t index, LoadedBrick& out, bool may_drop) const;
   // Puts loaded bricks into the pool (through staging) and the page table, classified under the
   // current TF. Under the pool's lock.
   void apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& ps, bool pin);
@@ -188,6 +189,9 @@ class VulkanRenderer final : public FrameRenderer {
   Classify cls_;
   Mode cls_mode_ = Mode::Dvr;  // the mode cls_ and the cell bits were made for (slices: Dvr, bits all 0)
   bool have_tf_ = false;
+  // cls_ as the pager's threads see it: a copy made when the TF changes, so loads that find a
+  // brick empty give back its memory at once instead of holding a place among the ready ones.
+  std::atomic<std::shared_ptr<const Classify>> load_cls_;
   std::string tf_key_;
   bool frame_started_ = false;
   bool reset_rays_ = true;

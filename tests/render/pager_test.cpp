@@ -104,6 +104,29 @@ TEST(Pager, HoldsAtMostMaxReadyBricksUntilTheyAreTaken) {
   EXPECT_TRUE(p.idle());
 }
 
+TEST(Pager, BricksLoadedWithoutDataTakeNoPlaceAmongTheReadyOnes) {
+  // Odd bricks are found empty: their loads keep only the range. With room for 2 bricks with
+  // data, the 4 empty ones queued before the second full one load beside the 2 full ones.
+  std::atomic<int> calls{0};
+  Pager p(
+      [&](uint32_t i, LoadedBrick& b) {
+        ++calls;
+        fill(i, b);
+        if (i % 2) b.data.clear();
+      },
+      1, 2);
+  p.request({1, 3, 0, 5, 7, 2, 9, 4, 6});
+  EXPECT_TRUE(p.wait_idle(2s));
+  EXPECT_EQ(calls.load(), 6);  // 1 3 0 5 7 2; 9, 4 and 6 wait for a place
+  EXPECT_EQ(p.ready(), 6u);
+  auto got = p.take(100);
+  size_t full = 0;
+  for (const auto& b : got) full += !b.data.empty();
+  EXPECT_EQ(full, 2u);
+  take_all(p, 3);
+  EXPECT_EQ(calls.load(), 9);
+}
+
 TEST(Pager, AFailedLoadReachesTheCallerOnceAndTheOthersStillLoad) {
   Pager p(
       [&](uint32_t i, LoadedBrick& b) {
