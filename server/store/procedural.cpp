@@ -21,6 +21,7 @@ constexpr double kPi = 3.14159265358979323846;
 // spherical-coordinate iteration with y as the polar axis). The field spans [-1.2, 1.2]^3.
 constexpr int kBulbIterations = 10;
 constexpr double kBulbExtent = 1.2;
+constexpr double kBulbEmptyRadius = 1.17;  // 1.17^8 - 1.17 = 2.34 > 2
 
 inline uint8_t mandelbulb(double px, double py, double pz) {
   double x = px, y = py, z = pz;
@@ -211,7 +212,27 @@ class ProceduralSource : public BrickSource {
       gather<float>(level, lo, hi, idx, static_cast<float*>(out));
   }
 
-  std::optional<std::array<double, 2>> brick_range(int, const Dims3&, int, int) override {
+  // Known without evaluating: a Mandelbulb brick whose every field sample lies at |p| >= 1.17
+  // is all 0 (escaped within one iteration, since |p^8 + p| >= |p|^8 - |p| > 2 there), which
+  // spares generating the empty bricks around the bulb that rays ask for. Other bricks: unknown.
+  std::optional<std::array<double, 2>> brick_range(int level, const Dims3& brick, int b, int g) override {
+    check_level(level);
+    if (field_ != Field::Mandelbulb || b < 1 || g < 0) return std::nullopt;
+    const Dims3& n = info_.levels[level].dims;
+    Dims3 lo, hi;
+    for (int a = 0; a < 3; ++a) {
+      if (brick[a] < 0 || brick[a] * b >= n[a]) return std::nullopt;
+      lo[a] = std::clamp(brick[a] * b - g, int64_t(0), n[a] - 1);
+      hi[a] = std::clamp(brick[a] * b - g + b + 2 * g, int64_t(1), n[a]);
+    }
+    const int base = base_box(level, lo, hi);
+    double r2 = 0;
+    for (int a = 0; a < 3; ++a) {
+      double c0 = coord(lo[a], info_.levels[base].dims[a]), c1 = coord(hi[a] - 1, info_.levels[base].dims[a]);
+      double d = c0 > 0 ? c0 : c1 < 0 ? -c1 : 0.0;
+      r2 += d * d;
+    }
+    if (r2 >= kBulbEmptyRadius * kBulbEmptyRadius) return std::array<double, 2>{0, 0};
     return std::nullopt;
   }
 
@@ -251,8 +272,8 @@ class ProceduralSource : public BrickSource {
   }
   // Voxels [lo, hi) of `level`, x fastest: the field at the voxel centres of a finer level,
   // brought up to this one by the section-2 means (the importer's downsampling).
-  template <class T>
-  std::vector<T> box(int level, Dims3 lo, Dims3 hi) const {
+  // The level whose field samples a box of `level` averages, and the box in its voxels.
+  int base_box(int level, Dims3& lo, Dims3& hi) const {
     const int base = std::max(0, level - kProceduralSupersampleLevels);
     for (int L = level; L > base; --L)
       for (int a = 0; a < 3; ++a)
@@ -260,6 +281,11 @@ class ProceduralSource : public BrickSource {
           lo[a] *= 2;
           hi[a] = std::min(2 * hi[a], info_.levels[L - 1].dims[a]);
         }
+    return base;
+  }
+  template <class T>
+  std::vector<T> box(int level, Dims3 lo, Dims3 hi) const {
+    const int base = base_box(level, lo, hi);
     Dims3 len{hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]};
     std::vector<double> c[3];
     for (int a = 0; a < 3; ++a) {

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 
 #include "store/brick_source.h"
@@ -193,6 +194,37 @@ TEST(Procedural, RenderBricksAreClampedBoxes) {
         }
     }
   }
+}
+
+TEST(Procedural, MandelbulbRangesKnownWithoutReadingHoldTheBricksValues) {
+  // A range given without reading must hold every voxel the brick reads (ghosts included), on
+  // level 0 and on level 1, built from finer samples; most of the empty bricks around the bulb
+  // get one. (Level 2 has 3^3 bricks, each reaching within |p| < 1.17.)
+  auto src = open_source("procedural:mandelbulb?size=192&brick=16");
+  const SourceInfo& info = src->info();
+  const int b = 16, g = 2, len = b + 2 * g;
+  std::vector<uint8_t> got(size_t(len * len * len));
+  for (int L = 0; L < 2; ++L) {
+    Dims3 grid = brick_grid(info.levels[size_t(L)].dims, b);
+    int known = 0, zero = 0;
+    for (int64_t bz = 0; bz < grid[2]; ++bz)
+      for (int64_t by = 0; by < grid[1]; ++by)
+        for (int64_t bx = 0; bx < grid[0]; ++bx) {
+          auto r = src->brick_range(L, {bx, by, bz}, b, g);
+          src->read_brick(L, {bx, by, bz}, b, g, got.data());
+          auto [lo, hi] = std::minmax_element(got.begin(), got.end());
+          zero += *hi == 0;
+          if (!r) continue;
+          ++known;
+          EXPECT_LE((*r)[0], *lo) << "level " << L << " brick " << bx << "," << by << "," << bz;
+          EXPECT_GE((*r)[1], *hi) << "level " << L << " brick " << bx << "," << by << "," << bz;
+        }
+    EXPECT_GT(known, 0) << "level " << L;
+    if (L == 0) {
+      EXPECT_GT(2 * known, zero);  // most of the all-zero bricks are known
+    }
+  }
+  EXPECT_FALSE(open_source("procedural:marschner-lobb?size=64")->brick_range(0, {0, 0, 0}, 16, 2));
 }
 
 TEST(Procedural, HugeSizesNeedNoStorage) {
