@@ -62,6 +62,9 @@ RenderService::RenderService(Catalog& catalog, Metrics& metrics, RendererConfig 
   // The render thread never waits for one renderer's bricks: it passes over a renderer whose
   // bricks are loading (refine_ready) and serves the others meanwhile.
   cfg_.page_wait_ms = 0;
+  // Host memory per session stays small beside the shared pool: a session's passes come often
+  // enough to take its bricks in small batches.
+  if (cfg_.page_ready_max == 0) cfg_.page_ready_max = 128;
 }
 
 RenderService::~RenderService() { stop(); }

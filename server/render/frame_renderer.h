@@ -99,11 +99,16 @@ struct RendererConfig {
   // not yet classified count as missing, so the pass is coarser); < 0: until it has finished,
   // which makes first passes independent of timing (tests that compare them).
   int classify_wait_ms = 30;
-  // How long a pass waits for the bricks the last pass asked for, at most (it waits about as
-  // long as a raycast takes, so loading and raycasting overlap; a frame's first pass never
-  // waits); < 0: until every one has loaded, which makes the passes of a frame independent of
-  // timing (tests that compare them).
-  int page_wait_ms = 250;
+  // How long a pass waits for the bricks the last pass asked for, at most: it waits as long as
+  // the last raycast took, so that loading has at least half the time even where raycasts and
+  // loads share the cores (a CPU driver), and a slow source still never stops the passes; a
+  // frame's first pass never waits. < 0: until every one has loaded, which makes the passes of
+  // a frame independent of timing (tests that compare them).
+  int page_wait_ms = 10000;
+  // Loaded bricks with data that may wait to be taken (host memory beside the shared pool);
+  // 0: a staging buffer's worth (64 MiB). Each pass takes them all, so this is also the most
+  // bricks a pass gains: too few make a cold frame of a large source take hundreds of passes.
+  size_t page_ready_max = 0;
 };
 
 enum class PassControl { Go, Stop, Yield };

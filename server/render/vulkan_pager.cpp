@@ -210,8 +210,8 @@ void VulkanRenderer::wait_for_pager(bool first_pass) {
     return;
   }
   // A frame's first pass shows what is resident at once (a moving camera's frame never waits
-  // for the disk); later passes wait for their bricks about as long as a pass costs, so that
-  // raycasting and loading overlap and neither waits long for the other.
+  // for the disk); later passes wait for their bricks as long as the last raycast took, so
+  // that loading overlaps raycasting and, where both share the cores, still gets half the time.
   if (first_pass) return;
   double bound = std::min(double(wait), std::max(1.0, last_raycast_ms_));
   pager_->wait_idle(std::chrono::milliseconds(int64_t(bound)));

@@ -99,10 +99,10 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
 
   load_coarsest();
   cache_seen_ = src_->cache_stats();
-  // As many loaders as decode workers; at most a staging buffer's worth of loaded bricks, and
-  // 128, wait to be taken (host memory per session stays small beside the shared pool). Passes
-  // that wait for every brick (page_wait_ms < 0) take up to a staging buffer's worth at once.
-  size_t max_ready = cfg_.page_wait_ms < 0 ? pool_->staging_slots() : std::min<size_t>(pool_->staging_slots(), 128);
+  // As many loaders as decode workers; at most a staging buffer's worth of loaded bricks wait
+  // to be taken (apply_loaded uploads them a staging buffer at a time).
+  size_t max_ready = cfg_.page_ready_max > 0 ? std::min(pool_->staging_slots(), cfg_.page_ready_max)
+                                             : pool_->staging_slots();
   pager_ = std::make_unique<Pager>([this](uint32_t i, LoadedBrick& out) { load_brick(i, out, true); }, workers_.size(),
                                    max_ready);
   pager_seen_ = pager_->stats();
