@@ -3,7 +3,9 @@
 // is shared by sources), when it was last used (marks the raycast writes per slot), how many
 // renderers pin it (their coarsest level). Eviction is least recently used first, never a
 // pinned slot nor one filled during the current round. CPU-only (tests need no GPU).
+#include <array>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 namespace gridleap {
@@ -13,6 +15,11 @@ class BrickPool {
   static constexpr uint32_t kNone = 0xFFFFFFFFu;     // no slot
   static constexpr uint64_t kNoKey = ~uint64_t(0);  // no brick
   explicit BrickPool(uint32_t slots = 0);
+
+  // Sources share the pool and are told apart by a small id: a slot holds key(source, brick).
+  static uint64_t key(uint32_t source, uint32_t brick) { return (uint64_t(source) << 32) | brick; }
+  static uint32_t source_of(uint64_t key) { return uint32_t(key >> 32); }
+  static uint32_t brick_of_key(uint64_t key) { return uint32_t(key); }
 
   uint32_t slots() const { return uint32_t(brick_.size()); }
   uint32_t used() const { return used_; }
@@ -47,6 +54,15 @@ class BrickPool {
   std::vector<uint32_t> candidates_;  // evictable, most recent first (popped from the back)
   uint64_t protect_ = 0;
   uint32_t used_ = 0;
+};
+
+// What a session's page table reads of the pool's slots (DevicePool::slot_view, or a test's):
+// per slot the key it holds, its generation (changed whenever its contents are) and its
+// brick's value range.
+struct SlotView {
+  const BrickPool* lru = nullptr;
+  std::span<const uint64_t> generation;
+  std::span<const std::array<float, 2>> range;
 };
 
 }  // namespace gridleap

@@ -201,7 +201,7 @@ uint32_t DevicePool::source_id(const std::shared_ptr<BrickSource>& src) {
   for (uint32_t i = 0; i < sources_.size(); ++i)
     if (sources_[i].expired()) {
       for (uint32_t s = 0; s < slots(); ++s)
-        if (slots_.brick_of(s) != BrickPool::kNoKey && source_of(slots_.brick_of(s)) == i) {
+        if (slots_.brick_of(s) != BrickPool::kNoKey && BrickPool::source_of(slots_.brick_of(s)) == i) {
           where_.erase(slots_.brick_of(s));
           slots_.release(s);
           gen_[s] = next_gen_++;

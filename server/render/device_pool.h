@@ -52,11 +52,8 @@ class DevicePool {
   std::array<uint32_t, 3> atlas_slots() const { return {px_, py_, pz_}; }
   std::array<float, 3> atlas_inv() const;  // 1 / atlas texels per axis (exact: powers of two)
 
-  // Sources are told apart by a small id: a slot holds key(source id, brick index).
+  // Sources are told apart by a small id: a slot holds BrickPool::key(source id, brick index).
   uint32_t source_id(const std::shared_ptr<BrickSource>& src);
-  static uint64_t key(uint32_t source, uint32_t brick) { return (uint64_t(source) << 32) | brick; }
-  static uint32_t source_of(uint64_t key) { return uint32_t(key >> 32); }
-  static uint32_t brick_of_key(uint64_t key) { return uint32_t(key); }
 
   // The value ranges of a source's bricks read so far, by any renderer: a brick found empty
   // under a TF is not read again by the next session on the dataset (the store's index gives
@@ -64,6 +61,7 @@ class DevicePool {
   std::unordered_map<uint32_t, std::array<float, 2>>& learned(uint32_t source) { return learned_[source]; }
 
   BrickPool& slots_lru() { return slots_; }
+  SlotView slot_view() const { return {&slots_, gen_, range_}; }
   // The slot holding key, or BrickPool::kNone.
   uint32_t find(uint64_t key) const;
   // A slot for key (free, else least recently used outside the current round); the key it held

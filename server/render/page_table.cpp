@@ -1,5 +1,6 @@
 #include "render/page_table.h"
 
+#include <algorithm>
 #include <string>
 
 #include "core/error.h"
@@ -38,6 +39,76 @@ bool PageLayout::decode(uint32_t index, int* L, Dims3* b) const {
     }
   }
   return false;
+}
+
+PageTable::PageTable(std::span<uint32_t> words, uint32_t slots)
+    : words_(words), mine_(slots, BrickPool::kNone), seen_(slots, 0) {
+  std::fill(words_.begin(), words_.end(), gpu::PT_MISSING);
+}
+
+std::vector<uint32_t> PageTable::mapped_slots() const {
+  std::vector<uint32_t> out;
+  for (uint32_t s = 0; s < uint32_t(mine_.size()); ++s)
+    if (mine_[s] != BrickPool::kNone) out.push_back(s);
+  return out;
+}
+
+bool PageTable::map(uint32_t s, uint32_t i, std::array<float, 2> r, const Classify* cls, Ranges& ranges) {
+  ranges[i] = r;
+  if (cls && cls->empty(r[0], r[1])) {
+    words_[i] = gpu::PT_EMPTY;
+  } else {
+    words_[i] = resident_word(s);
+    mine_[s] = i;
+  }
+  return mine_[s] == i;
+}
+
+void PageTable::unmap(uint32_t s) {
+  if (mine_[s] == BrickPool::kNone) return;
+  words_[mine_[s]] = kMissingNonempty;
+  mine_[s] = BrickPool::kNone;
+}
+
+std::vector<uint32_t> PageTable::sync(const SlotView& pool, const Classify* cls, Ranges& ranges) {
+  std::vector<uint32_t> fresh;
+  for (uint32_t s = 0; s < uint32_t(mine_.size()); ++s) {
+    uint64_t g = pool.generation[s];
+    if (g == seen_[s]) continue;
+    seen_[s] = g;
+    unmap(s);
+    uint64_t k = pool.lru->brick_of(s);
+    if (k == BrickPool::kNoKey || BrickPool::source_of(k) != source_) continue;
+    uint32_t i = BrickPool::brick_of_key(k);
+    if (!missing(i)) continue;
+    if (map(s, i, pool.range[s], cls, ranges)) fresh.push_back(s);
+  }
+  return fresh;
+}
+
+void PageTable::fill(uint32_t s, uint32_t i, uint64_t gen, bool maps) {
+  unmap(s);
+  seen_[s] = gen;
+  if (maps) mine_[s] = i;
+}
+
+std::vector<uint32_t> PageTable::reset(const SlotView& pool, const Classify& cls, Ranges& ranges) {
+  std::fill(words_.begin(), words_.end(), gpu::PT_MISSING);
+  std::fill(mine_.begin(), mine_.end(), BrickPool::kNone);
+  for (uint32_t s = 0; s < uint32_t(mine_.size()); ++s) {
+    seen_[s] = pool.generation[s];
+    uint64_t k = pool.lru->brick_of(s);
+    if (k != BrickPool::kNoKey && BrickPool::source_of(k) == source_)
+      map(s, BrickPool::brick_of_key(k), pool.range[s], &cls, ranges);
+  }
+  for (const auto& [i, rg] : ranges)
+    if (missing(i)) words_[i] = cls.empty(rg[0], rg[1]) ? gpu::PT_EMPTY : kMissingNonempty;
+  return mapped_slots();
+}
+
+void PageTable::apply(const std::vector<std::pair<uint32_t, uint32_t>>& words) {
+  for (auto [i, w] : words)
+    if (missing(i)) words_[i] = w;
 }
 
 }  // namespace gridleap

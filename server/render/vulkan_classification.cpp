@@ -102,25 +102,10 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
   // Bricks in the pool and those read before are classified here from their known ranges
   // (bounded by what was loaded); everything else becomes missing until the background pass or
   // a request classifies it. Slots are never released: other renderers may use them.
-  uint32_t* pt = pages();
-  uint64_t total = layout_.total();
-  std::fill(pt, pt + total, gpu::PT_MISSING);
-  std::fill(mine_.begin(), mine_.end(), BrickPool::kNone);
   {
     auto lk = pool_->lock();
-    BrickPool& lru = pool_->slots_lru();
-    for (uint32_t s = 0; s < pool_->slots(); ++s) {
-      seen_[s] = pool_->generation(s);
-      uint64_t k = lru.brick_of(s);
-      if (k != BrickPool::kNoKey && DevicePool::source_of(k) == source_id_) map_slot(s, DevicePool::brick_of_key(k));
-    }
-    for (const auto& [i, rg] : learned())
-      if (flag_of(pt[i]) == gpu::PT_MISSING)
-        pt[i] = cls_.empty(rg[0], rg[1]) ? gpu::PT_EMPTY : (gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY);
+    std::vector<uint32_t> occupied = pt_.reset(pool_->slot_view(), cls_, learned());
     // Each slot's cell radii are a small distance transform: spread over the workers.
-    std::vector<uint32_t> occupied;
-    for (uint32_t s = 0; s < pool_->slots(); ++s)
-      if (mine_[s] != BrickPool::kNone) occupied.push_back(s);
     workers_.parallel_for(occupied.size(), [&](size_t j) { write_cell_bits(occupied[j]); });
   }
 
@@ -142,7 +127,7 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
           for (int64_t x = 0; x < l.grid[0]; ++x) {
             auto r = src_->brick_range(L, {x, y, z}, b_, int(gpu::GHOST));
             if (!r) continue;
-            uint32_t w = c.empty((*r)[0], (*r)[1]) ? gpu::PT_EMPTY : (gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY);
+            uint32_t w = c.empty((*r)[0], (*r)[1]) ? gpu::PT_EMPTY : PageTable::kMissingNonempty;
             chunk.push_back({layout_.index(L, {x, y, z}), w});
           }
           if (chunk.size() >= 4096) {
@@ -165,10 +150,7 @@ void VulkanRenderer::apply_classifier_results() {
     std::lock_guard<std::mutex> lk(cls_mu_);
     res.swap(cls_results_);
   }
-  uint32_t* pt = pages();
-  // Only words still missing change: a brick loaded meanwhile keeps its slot.
-  for (auto [i, w] : res)
-    if (flag_of(pt[i]) == gpu::PT_MISSING) pt[i] = w;
+  pt_.apply(res);
 }
 
 }  // namespace gridleap::vkr

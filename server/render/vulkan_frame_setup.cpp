@@ -121,7 +121,7 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
   } else {
     VisibleScene sc;
     sc.layout = &layout_;
-    sc.pages = pages();
+    sc.pages = pt_.words();
     sc.half = geo.half;
     // The t interval of each level, as the shader's level_at picks them (widened for float
     // rounding: a sample near a boundary may take either level).

@@ -16,42 +16,18 @@ void VulkanRenderer::load_coarsest() {
   PassStats ignored;
   auto lk = pool_->lock();
   source_id_ = pool_->source_id(src_);
+  pt_.set_source(source_id_);
   sync_pool();
   pool_->slots_lru().begin_round(2ull * pool_->next_pass_mark() + 2);
   page_in(idx, ignored, true);
 }
 
-void VulkanRenderer::map_slot(uint32_t s, uint32_t i) {
-  uint32_t* pt = pages();
-  auto r = pool_->range(s);
-  learned()[i] = r;
-  if (have_tf_ && cls_.empty(r[0], r[1])) {
-    pt[i] = gpu::PT_EMPTY;
-    return;
-  }
-  pt[i] = resident_word(s);
-  mine_[s] = i;
+bool VulkanRenderer::map_slot(uint32_t s, uint32_t i) {
+  return pt_.map(s, i, pool_->range(s), tf_classify(), learned());
 }
 
 void VulkanRenderer::sync_pool() {
-  uint32_t* pt = pages();
-  BrickPool& lru = pool_->slots_lru();
-  std::vector<uint32_t> fresh;
-  for (uint32_t s = 0; s < pool_->slots(); ++s) {
-    uint64_t g = pool_->generation(s);
-    if (g == seen_[s]) continue;
-    seen_[s] = g;
-    if (mine_[s] != BrickPool::kNone) {
-      pt[mine_[s]] = gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY;
-      mine_[s] = BrickPool::kNone;
-    }
-    uint64_t k = lru.brick_of(s);
-    if (k == BrickPool::kNoKey || DevicePool::source_of(k) != source_id_) continue;
-    uint32_t i = DevicePool::brick_of_key(k);
-    if (flag_of(pt[i]) != gpu::PT_MISSING) continue;
-    map_slot(s, i);
-    if (mine_[s] == i) fresh.push_back(s);
-  }
+  std::vector<uint32_t> fresh = pt_.sync(pool_->slot_view(), tf_classify(), learned());
   workers_.parallel_for(fresh.size(), [&](size_t j) { write_cell_bits(fresh[j]); });
 }
 
@@ -79,21 +55,19 @@ void VulkanRenderer::load_brick(uint32_t i, LoadedBrick& out) const {
 }
 
 std::vector<uint32_t> VulkanRenderer::to_load(const std::vector<uint32_t>& indices, PassStats& ps, bool pin) {
-  uint32_t* pt = pages();
   // Classify what we can without reading: known ranges make a missing brick empty at once.
   auto t_cls = Clock::now();
   std::vector<uint32_t> todo;
   for (uint32_t i : indices) {
-    uint32_t w = pt[i];
-    if (!pin && flag_of(w) != gpu::PT_MISSING) continue;
+    uint32_t w = pt_[i];
+    if (!pin && !pt_.missing(i)) continue;
     // In the pool already (its other users loaded it): mapped, not read again.
-    if (uint32_t have = pool_->find(DevicePool::key(source_id_, i)); have != BrickPool::kNone) {
+    if (uint32_t have = pool_->find(BrickPool::key(source_id_, i)); have != BrickPool::kNone) {
       if (pin) {
         pool_->slots_lru().pin(have);
         pinned_.push_back(have);
       }
-      map_slot(have, i);
-      if (mine_[have] == i) write_cell_bits(have);
+      if (map_slot(have, i)) write_cell_bits(have);
       continue;
     }
     if (!pin && have_tf_) {
@@ -106,7 +80,7 @@ std::vector<uint32_t> VulkanRenderer::to_load(const std::vector<uint32_t>& indic
         if (layout_.decode(i, &L, &bk)) r = src_->brick_range(L, bk, b_, int(gpu::GHOST));
       }
       if (r && cls_.empty((*r)[0], (*r)[1])) {
-        pt[i] = gpu::PT_EMPTY;
+        pt_.set(i, gpu::PT_EMPTY);
         continue;
       }
     }
@@ -127,7 +101,6 @@ void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool 
 
 void VulkanRenderer::apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& ps, bool pin) {
   if (bricks.empty()) return;
-  uint32_t* pt = pages();
   // Not cut to the free slots: bricks found empty once read take none, and on sparse data most
   // loads are such (applying stops below when the pool has no slot left).
   const size_t staging_slots = pool_->staging_slots();
@@ -144,10 +117,9 @@ void VulkanRenderer::apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& p
       uint32_t i = lb.index;
       learned()[i] = lb.range;
       // Loaded for an earlier frame or TF, and resident or classified since: nothing to do.
-      if (!pin && flag_of(pt[i]) != gpu::PT_MISSING) continue;
-      if (uint32_t have = pool_->find(DevicePool::key(source_id_, i)); !pin && have != BrickPool::kNone) {
-        map_slot(have, i);
-        if (mine_[have] == i) cells_todo.push_back(have);
+      if (!pin && !pt_.missing(i)) continue;
+      if (uint32_t have = pool_->find(BrickPool::key(source_id_, i)); !pin && have != BrickPool::kNone) {
+        if (map_slot(have, i)) cells_todo.push_back(have);
         continue;
       }
       bool empty = have_tf_ && cls_.empty(lb.range[0], lb.range[1]);
@@ -156,36 +128,29 @@ void VulkanRenderer::apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& p
         continue;
       }
       uint64_t evicted = BrickPool::kNoKey;
-      uint32_t slot = pool_->allocate(DevicePool::key(source_id_, i), &evicted);
+      uint32_t slot = pool_->allocate(BrickPool::key(source_id_, i), &evicted);
       if (slot == BrickPool::kNone) {  // every slot left is needed by this pass
         full = true;
         continue;
       }
-      // The slot's last brick: this renderer's page table lets go of it now, other renderers'
-      // when they see the slot's new generation (sync_pool).
       if (evicted != BrickPool::kNoKey) ++ps.bricks_evicted;
-      if (mine_[slot] != BrickPool::kNone) {
-        pt[mine_[slot]] = gpu::PT_MISSING | gpu::PT_MISSING_NONEMPTY;
-        mine_[slot] = BrickPool::kNone;
-      }
       if (pin) {
         pool_->slots_lru().pin(slot);
         pinned_.push_back(slot);
       }
       pool_->set_contents(slot, lb.range, lb.cells_q.data());
-      seen_[slot] = pool_->generation(slot);
+      // The slot's last brick: this renderer's page table lets go of it now, other renderers'
+      // when they see the slot's new generation (sync_pool).
+      pt_.fill(slot, i, pool_->generation(slot), !empty);
       std::memcpy(stage + copies.size() * dev_slot_bytes_, lb.data.data(), dev_slot_bytes_);
       copies.push_back({copies.size(), slot});
-      if (!empty) {
-        mine_[slot] = i;
-        cells_todo.push_back(slot);
-      }
-      words.push_back({i, empty ? gpu::PT_EMPTY : resident_word(slot)});
+      if (!empty) cells_todo.push_back(slot);
+      words.push_back({i, empty ? gpu::PT_EMPTY : PageTable::resident_word(slot)});
       ++ps.bricks_loaded;
     }
     pool_->upload(copies);
     workers_.parallel_for(cells_todo.size(), [&](size_t j) { write_cell_bits(cells_todo[j]); });
-    for (auto [i, w] : words) pt[i] = w;
+    for (auto [i, w] : words) pt_.set(i, w);
     if (full) break;
   }
   ps.upload_ms += ms_since(t_up);
@@ -243,7 +208,7 @@ void VulkanRenderer::request_bricks(const std::vector<uint32_t>& keys, PassStats
   // A brick another renderer is loading is left to it: it shows up in the pool (sync_pool),
   // or this renderer's rays ask for it again.
   todo.erase(std::remove_if(todo.begin(), todo.end(),
-                            [&](uint32_t i) { return pool_->claimed_by_other(claimant_, DevicePool::key(source_id_, i)); }),
+                            [&](uint32_t i) { return pool_->claimed_by_other(claimant_, BrickPool::key(source_id_, i)); }),
              todo.end());
   pager_->request(todo);
   update_claims();
@@ -251,7 +216,7 @@ void VulkanRenderer::request_bricks(const std::vector<uint32_t>& keys, PassStats
 
 void VulkanRenderer::update_claims() {
   std::vector<uint64_t> claims;
-  for (uint32_t i : pager_->pending_list()) claims.push_back(DevicePool::key(source_id_, i));
+  for (uint32_t i : pager_->pending_list()) claims.push_back(BrickPool::key(source_id_, i));
   pool_->set_claims(claimant_, claims);
 }
 

@@ -134,11 +134,10 @@ bool VulkanRenderer::end_raycast(PassControl c, PausedPass pp, PassStats& ps, Cl
     // A paused pass is still in flight: the slots its page table maps stay until it goes on,
     // so another session's loads neither take them nor, in a small pool, keep it from ever
     // finishing: eviction never takes a brick that a pass in flight samples.
-    for (uint32_t s = 0; s < uint32_t(mine_.size()); ++s)
-      if (mine_[s] != BrickPool::kNone) {
-        pool_->slots_lru().pin(s);
-        held_.push_back(s);
-      }
+    for (uint32_t s : pt_.mapped_slots()) {
+      pool_->slots_lru().pin(s);
+      held_.push_back(s);
+    }
     ps.yielded = true;
     paused_ = std::move(pp);
   }

@@ -65,8 +65,6 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   if (pt_bytes > lim.maxStorageBufferRange)
     throw Error("vulkan: page table of " + std::to_string(layout_.total()) + " bricks exceeds the device's " +
                 std::to_string(lim.maxStorageBufferRange) + "-byte storage buffers; use a larger --brick");
-  mine_.assign(slots, BrickPool::kNone);
-  seen_.assign(slots, 0);
   GL_CHECK(b_ % int(gpu::CELL) == 0);
   cb_ = b_ / int(gpu::CELL);
   ncells_ = size_t(cb_) * cb_ * cb_;
@@ -79,7 +77,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
                                      VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
   uniforms_ = vk::Buffer(ctx_, sizeof(gpu::ModeFrame), VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
   pages_ = vk::Buffer(ctx_, pt_bytes, storage, true);
-  std::memset(pages_.mapped(), 0, pt_bytes);
+  pt_ = PageTable({pages_.as<uint32_t>(), size_t(layout_.total())}, slots);
   hash_ = vk::Buffer(ctx_, uint64_t(cfg.hash_size) * 8, storage, true);
   tf_buf_ = vk::Buffer(ctx_, gpu::TF_ENTRIES * 16, VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
   std::memset(tf_buf_.mapped(), 0, gpu::TF_ENTRIES * 16);

@@ -52,9 +52,6 @@ inline double ms_since(Clock::time_point t) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
 }
 
-inline uint32_t resident_word(uint32_t slot) { return gpu::PT_RESIDENT | slot; }
-inline uint32_t flag_of(uint32_t w) { return w & gpu::PT_FLAG_MASK; }
-
 class VulkanRenderer final : public FrameRenderer {
  public:
   VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererConfig& cfg);
@@ -94,12 +91,12 @@ class VulkanRenderer final : public FrameRenderer {
   void update_claims();
   // Cache and pager figures since the last pass go to this one.
   void account_loading(PassStats& ps);
-  // Brings this renderer's page table up to date with the shared pool: slots that other
-  // renderers refilled drop out, slots that now hold bricks of this source map in (under this
-  // renderer's TF). Under the pool's lock, before every pass.
+  // Brings this renderer's page table up to date with the shared pool (PageTable::sync) and
+  // writes the cell bits of the slots it maps anew. Under the pool's lock, before every pass.
   void sync_pool();
-  // Points page-table entry i at slot s (or marks it empty under the TF).
-  void map_slot(uint32_t s, uint32_t i);
+  // Points page-table entry i at slot s (or marks it empty under the TF); whether s maps i.
+  bool map_slot(uint32_t s, uint32_t i);
+  const Classify* tf_classify() const { return have_tf_ ? &cls_ : nullptr; }
   void reclassify(const TransferFunction& tf);  // under p_'s mode
   static std::string classify_key(const ModeParams& m);
   void write_cell_extremes(uint32_t slot, uint32_t* w);
@@ -143,7 +140,6 @@ class VulkanRenderer final : public FrameRenderer {
   bool end_raycast(PassControl c, PausedPass pp, PassStats& ps, Clock::time_point t_total, PassStats* stats);
   bool finish_pass(const PausedPass& pp, PassStats& ps, Clock::time_point t_total, PassStats* stats);
   void release_held();  // under the pool's lock
-  uint32_t* pages() const { return pages_.as<uint32_t>(); }
   // Ranges of this source's bricks read so far (the pool's, shared). Under the pool's lock.
   std::unordered_map<uint32_t, std::array<float, 2>>& learned() const { return pool_->learned(source_id_); }
 
@@ -163,8 +159,7 @@ class VulkanRenderer final : public FrameRenderer {
   std::shared_ptr<DevicePool> pool_;  // shared with every renderer of the process that fits it
   uint32_t source_id_ = 0;            // this source in the pool's keys
   uint32_t claimant_ = 0;             // this renderer in the pool's claims of bricks being loaded
-  std::vector<uint32_t> mine_;        // per slot: the brick of this source it holds that the page table maps, or kNone
-  std::vector<uint64_t> seen_;        // per slot: its generation when this renderer last looked
+  PageTable pt_;                      // over pages_: this renderer's words and the slots they map
   std::vector<uint32_t> pinned_;      // slots this renderer pinned (its coarsest level)
   vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, ray_list_;
   vk::Buffer tile_range_;       // per RAY_TILE tile of the raster, where its rays may meet anything (ray_bounds.h)
