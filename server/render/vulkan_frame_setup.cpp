@@ -66,8 +66,7 @@ void VulkanRenderer::write_uniforms(int rw, int rh) {
   // stays the frame's, so that its requests are the bricks the full-size passes need.
   u.image = {uint32_t(rw), uint32_t(rh), frame_flags(), 2 * pass_counter_};
   u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, uint32_t(cb_)};
-  uint32_t half = uint32_t(out_w_) * uint32_t(out_h_);
-  u.list = {listed_, list_half_ * half, (list_half_ ^ 1u) * half, (uint32_t(rw) + gpu::RAY_TILE - 1) / gpu::RAY_TILE};
+  u.list = fs_->list_uniform(rw);
   LevelChoice lc(info_, cam_, p_);
   GL_CHECK(lc.levels() == layout_.levels());
   for (int L = 0; L < layout_.levels(); ++L) {
@@ -79,7 +78,7 @@ void VulkanRenderer::write_uniforms(int rw, int rh) {
   gpu::ModeFrame mf{};
   mf.fr = u;
   write_mode_uniforms(mf);
-  std::memcpy(uniforms_.mapped(), &mf, sizeof(mf));
+  fs_->write_uniforms(mf);
 }
 
 void VulkanRenderer::write_mode_uniforms(gpu::ModeFrame& mf) const {
@@ -110,7 +109,6 @@ void VulkanRenderer::write_mode_uniforms(gpu::ModeFrame& mf) const {
 // Before a frame's first pass (and its preview's): from the page table and cell bits the pass
 // will read, each tile's range of t where its rays may meet something visible.
 void VulkanRenderer::write_tile_ranges(int rw, int rh) {
-  tiles_live_ = tiles_empty_ = 0;
   RayCamera rc = ray_camera(cam_, rw, rh, double(p_.width) / p_.height);
   TileBounds tb(rc, int(gpu::RAY_TILE));
   VolumeGeometry geo = volume_geometry(info_.dims, info_.spacing);
@@ -155,24 +153,7 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
   // boxes: two steps of the coarsest level sampled to spare.
   double pad = p_.step * geo.delta;
   if (p_.modes.mode == Mode::Iso) pad *= 2.0 * std::ldexp(1.0, p_.full_res ? 0 : layout_.levels() - 1);
-  std::vector<float> r = tb.ranges(pad);
-  std::memcpy(tile_range_.mapped(), r.data(), r.size() * sizeof(float));
-  // Tiles whose rays meet something first, the others after: each part gets its dispatch.
-  uint32_t* list = tile_list_.as<uint32_t>();
-  uint32_t n = 0;
-  for (int part = 0; part < 2; ++part)
-    for (int y = 0; y < tb.tiles_y(); ++y)
-      for (int x = 0; x < tb.tiles_x(); ++x) {
-        size_t i = size_t(y) * size_t(tb.tiles_x()) + size_t(x);
-        bool live = r[2 * i] <= r[2 * i + 1];
-        if (live == (part == 0)) list[n++] = uint32_t(x) | (uint32_t(y) << 16);
-        if (part == 0 && live) ++tiles_live_;
-      }
-  tiles_empty_ = n - tiles_live_;
+  fs_->write_tiles(tb.ranges(pad), tb.tiles_x(), tb.tiles_y());
 }
-
-// One submission: clear the hash table and counters, dispatch the pass (a first pass by tile
-// lists, a resuming one over the rays the last pass left unfinished), make its writes visible
-// to the host. Waits for it.
 
 }  // namespace gridleap::vkr

@@ -28,13 +28,14 @@ std::vector<VulkanRenderer::RaycastPart> VulkanRenderer::raycast_parts(uint32_t 
     return parts;
   }
   if (by_tiles) {
+    const uint32_t n_live = fs_->tiles_live(), n_empty = fs_->tiles_empty();
     VkPipeline pipe_empty =
-        tiles_empty_ > 0 ? ctx_.pipelines().get_if_ready(pipeline_key(flags | gpu::FRAME_EMPTY)) : VK_NULL_HANDLE;
-    uint32_t live = pipe_empty ? tiles_live_ : tiles_live_ + tiles_empty_;
+        n_empty > 0 ? ctx_.pipelines().get_if_ready(pipeline_key(flags | gpu::FRAME_EMPTY)) : VK_NULL_HANDLE;
+    uint32_t live = pipe_empty ? n_live : n_live + n_empty;
     if (live > 0) parts.push_back({pipe, 0, live});
-    if (pipe_empty) parts.push_back({pipe_empty, tiles_live_, tiles_empty_});
-  } else if (listed_ > 0) {
-    parts.push_back({pipe, 0, (listed_ + wg - 1) / wg});
+    if (pipe_empty) parts.push_back({pipe_empty, n_live, n_empty});
+  } else if (fs_->listed() > 0) {
+    parts.push_back({pipe, 0, (fs_->listed() + wg - 1) / wg});
   }
   if (control_ && !parts.empty() && parts[0].groups >= 2 * kPieces) {
     RaycastPart whole = parts[0];
@@ -57,8 +58,7 @@ PassControl VulkanRenderer::run_parts(const std::vector<RaycastPart>& parts, siz
     vkCmdDispatch(cb, part.groups, part.gy > 0 ? part.gy : 1, 1);
   };
   auto begin_pass = [&](VkCommandBuffer cb) {
-    vkCmdFillBuffer(cb, hash_.get(), 0, VK_WHOLE_SIZE, 0);
-    vkCmdFillBuffer(cb, counters_.get(), 0, VK_WHOLE_SIZE, 0);
+    fs_->record_clear(cb);
     vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
                        VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
                        VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT);
@@ -128,8 +128,8 @@ bool VulkanRenderer::end_raycast(PassControl c, PausedPass pp, PassStats& ps, Cl
     ps.cancelled = true;
     reset_rays_ = true;
     first_pass_ = true;
-    listed_ = 0;
-    image_dirty_ = layers_dirty_ = true;
+    fs_->drop_list();
+    fs_->mark_dirty();
   } else if (c == PassControl::Yield) {
     // A paused pass is still in flight: the slots its page table maps stay until it goes on,
     // so another session's loads neither take them nor, in a small pool, keep it from ever

@@ -75,15 +75,13 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
 
   const VkBufferUsageFlags storage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT |
                                      VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
-  uniforms_ = vk::Buffer(ctx_, sizeof(gpu::ModeFrame), VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
   pages_ = vk::Buffer(ctx_, pt_bytes, storage, true);
   pt_ = PageTable({pages_.as<uint32_t>(), size_t(layout_.total())}, slots);
-  hash_ = vk::Buffer(ctx_, uint64_t(cfg.hash_size) * 8, storage, true);
   tf_buf_ = vk::Buffer(ctx_, gpu::TF_ENTRIES * 16, VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
   std::memset(tf_buf_.mapped(), 0, gpu::TF_ENTRIES * 16);
   slot_use_ = vk::Buffer(ctx_, uint64_t(slots) * 4, storage, true);
   std::memset(slot_use_.mapped(), 0, uint64_t(slots) * 4);
-  counters_ = vk::Buffer(ctx_, sizeof(gpu::Counters), storage, true);
+  fs_ = std::make_unique<FrameState>(ctx_, cfg.hash_size);
   cells_ = vk::Buffer(ctx_, uint64_t(slots) * cwords_ * 4, storage, true);
   std::memset(cells_.mapped(), 0, uint64_t(slots) * cwords_ * 4);  // every cell visible (radius 0) until classified
 
@@ -156,43 +154,17 @@ vk::PipelineKey VulkanRenderer::pipeline_key(uint32_t flags) const {
 }
 
 void VulkanRenderer::resize_outputs(int w, int h, bool layers) {
-  uint64_t n = uint64_t(w) * uint64_t(h);
-  // Frames without layers (a stream's) keep none: a float4 per pixel less for each session.
-  VkDeviceSize layer_bytes = layers ? n * 16 : 16;
-  if (w == out_w_ && h == out_h_ && layers_.size() == layer_bytes) return;
-  uint64_t ray_bytes = n * sizeof(gpu::RayState);
-  if (ray_bytes > ctx_.props().limits.maxStorageBufferRange)
-    throw UsageError("--size " + std::to_string(w) + "x" + std::to_string(h) + ": too large for the device's storage buffers");
-  vkDeviceWaitIdle(ctx_.device());
-  const VkBufferUsageFlags storage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
-  rays_ = vk::Buffer(ctx_, ray_bytes, storage, false);
-  color_ = vk::Buffer(ctx_, n * 16, storage, true);
-  layers_ = vk::Buffer(ctx_, layer_bytes, storage, true);
-  ray_list_ = vk::Buffer(ctx_, 2 * n * 4, storage, false);
-  uint64_t tiles = uint64_t((w + gpu::RAY_TILE - 1) / gpu::RAY_TILE) * uint64_t((h + gpu::RAY_TILE - 1) / gpu::RAY_TILE);
-  tile_range_ = vk::Buffer(ctx_, tiles * 8, storage, true);
-  tile_list_ = vk::Buffer(ctx_, tiles * 4, storage, true);
-  out_w_ = w;
-  out_h_ = h;
-  update_descriptors();
+  if (fs_->resize(w, h, layers)) update_descriptors();
 }
 
 void VulkanRenderer::update_descriptors() {
   VkDescriptorBufferInfo bi[BINDING_COUNT]{};
   auto set_buf = [&](uint32_t b, const vk::Buffer& buf) { bi[b] = {buf.get(), 0, VK_WHOLE_SIZE}; };
-  set_buf(BIND_FRAME, uniforms_);
+  fs_->describe(bi);
   set_buf(BIND_PAGES, pages_);
-  set_buf(BIND_HASH, hash_);
-  set_buf(BIND_RAYS, rays_);
-  set_buf(BIND_COLOR, color_);
-  set_buf(BIND_LAYERS, layers_);
   set_buf(BIND_TF, tf_buf_);
   set_buf(BIND_SLOT_USE, slot_use_);
-  set_buf(BIND_COUNTERS, counters_);
   set_buf(BIND_CELLS, cells_);
-  set_buf(BIND_RAY_LIST, ray_list_);
-  set_buf(BIND_TILE_RANGE, tile_range_);
-  set_buf(BIND_TILE_LIST, tile_list_);
   VkDescriptorImageInfo ii = pool_->image_info();
   VkBufferView pv = pool_->buffer_view();
   std::vector<VkWriteDescriptorSet> writes;
@@ -250,9 +222,7 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
   first_pass_ = true;
   reset_rays_ = true;
   preview_next_ = p.preview > 1;
-  rw_ = p.width;
-  rh_ = p.height;
-  image_dirty_ = layers_dirty_ = true;
+  fs_->begin(p.width, p.height, p.layers);
 }
 
 bool VulkanRenderer::pass(PassStats* stats) {
@@ -314,21 +284,18 @@ bool VulkanRenderer::finish_pass(const PausedPass& pp, PassStats& ps, Clock::tim
   const bool preview = pp.preview, fresh = (pp.flags & gpu::FRAME_FRESH) != 0;
   last_raycast_ms_ = ps.raycast_ms;
   reset_rays_ = preview;  // the full-size pass after a preview starts its rays afresh
-  rw_ = rw;
-  rh_ = rh;
-  image_dirty_ = layers_dirty_ = true;
+  fs_->set_raster(rw, rh);
   check_validation("raycast");
 
   auto t_rb = Clock::now();
-  const auto* cnt = counters_.as<gpu::Counters>();
-  ps.samples = cnt->samples;
-  ps.requests_dropped = cnt->dropped;
+  const gpu::Counters& cnt = fs_->counters();
+  ps.samples = cnt.samples;
+  ps.requests_dropped = cnt.dropped;
   // Rays finished before this pass are not run again, but their colour is final too.
-  ps.rays_finished = cnt->finished + (fresh ? 0 : uint64_t(rw) * uint64_t(rh) - listed_);
-  listed_ = cnt->unfinished;
-  list_half_ ^= 1u;
-  bool converged = cnt->unfinished == 0 && !preview;
-  std::vector<uint32_t> keys = request_order(hash_.as<uint32_t>(), cfg_.hash_size, layout_.total());
+  ps.rays_finished = cnt.finished + (fresh ? 0 : uint64_t(rw) * uint64_t(rh) - fs_->listed());
+  fs_->next_list(cnt.unfinished);
+  bool converged = cnt.unfinished == 0 && !preview;
+  std::vector<uint32_t> keys = request_order(fs_->hash(), cfg_.hash_size, layout_.total());
   ps.bricks_requested = keys.size();
   const uint32_t* use = slot_use_.as<uint32_t>();
   uint64_t mark = 2ull * pass_counter_;
@@ -357,59 +324,6 @@ void VulkanRenderer::check_validation(const char* where) {
   if (msgs.size() > 1) all += " (and " + std::to_string(msgs.size() - 1) + " more)";
   throw Error(std::string("vulkan ") + where + ": " + all);
 }
-
-// Index into the last pass's raster of frame pixel i: the same pixel, or for a preview the
-// one whose footprint holds it.
-size_t VulkanRenderer::raster_index(size_t i) const {
-  if (rw_ == p_.width && rh_ == p_.height) return i;
-  size_t x = (i % size_t(p_.width)) * size_t(rw_) / size_t(p_.width);
-  size_t y = (i / size_t(p_.width)) * size_t(rh_) / size_t(p_.height);
-  return y * size_t(rw_) + x;
-}
-
-const ImageRGBA& VulkanRenderer::image() const {
-  if (image_dirty_) {
-    if (image_.width != p_.width || image_.height != p_.height) image_ = ImageRGBA(p_.width, p_.height);
-    const float* c = color_.as<float>();
-    if (rw_ == p_.width && rh_ == p_.height) {
-      std::memcpy(image_.rgba.data(), c, image_.rgba.size() * sizeof(float));
-    } else {
-      size_t n = size_t(p_.width) * p_.height;
-      for (size_t i = 0; i < n; ++i) std::memcpy(&image_.rgba[4 * i], c + 4 * raster_index(i), 4 * sizeof(float));
-    }
-    image_dirty_ = false;
-  }
-  return image_;
-}
-
-std::vector<uint8_t> VulkanRenderer::rgb8(const float background[3]) const {
-  size_t n = size_t(p_.width) * p_.height;
-  std::vector<uint8_t> out(n * 3);
-  const float* c = color_.as<float>();
-  for (size_t i = 0; i < n; ++i) rgb8_pixel(c + 4 * raster_index(i), background, &out[3 * i]);
-  return out;
-}
-
-void VulkanRenderer::fill_layers() const {
-  GL_CHECK(p_.layers);  // a frame begun without layers has none to give
-  if (!layers_dirty_) return;
-  size_t n = size_t(p_.width) * p_.height;
-  depth_.resize(n);
-  lod_.resize(n);
-  class_.resize(n);
-  const float* l = layers_.as<float>();
-  for (size_t i = 0; i < n; ++i) {
-    size_t j = raster_index(i);
-    depth_[i] = l[4 * j];
-    lod_[i] = l[4 * j + 1];
-    class_[i] = l[4 * j + 2];
-  }
-  layers_dirty_ = false;
-}
-
-const std::vector<float>& VulkanRenderer::depth_layer() const { fill_layers(); return depth_; }
-const std::vector<float>& VulkanRenderer::lod_layer() const { fill_layers(); return lod_; }
-const std::vector<float>& VulkanRenderer::class_layer() const { fill_layers(); return class_; }
 
 }  // namespace vkr
 

@@ -38,6 +38,7 @@
 #include "render/device_pool.h"
 #include "render/classify.h"
 #include "render/empty_radius.h"
+#include "render/frame_state.h"
 #include "render/page_table.h"
 #include "render/pager.h"
 #include "render/pipeline_library.h"
@@ -59,13 +60,13 @@ class VulkanRenderer final : public FrameRenderer {
 
   void begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) override;
   bool pass(PassStats* stats) override;
-  const ImageRGBA& image() const override;
-  const std::vector<float>& depth_layer() const override;
-  const std::vector<float>& lod_layer() const override;
-  const std::vector<float>& class_layer() const override;
+  const ImageRGBA& image() const override { return fs_->image(); }
+  const std::vector<float>& depth_layer() const override { return fs_->depth_layer(); }
+  const std::vector<float>& lod_layer() const override { return fs_->lod_layer(); }
+  const std::vector<float>& class_layer() const override { return fs_->class_layer(); }
   const BrickSource& source() const override { return *src_; }
   void set_control(std::function<PassControl()> hook) override { control_ = std::move(hook); }
-  std::vector<uint8_t> rgb8(const float background[3]) const override;
+  std::vector<uint8_t> rgb8(const float background[3]) const override { return fs_->rgb8(background); }
   // A paused pass goes on at once; otherwise a pass now must have new bricks to show.
   bool refine_ready() const override { return paused_ || !pager_ || pager_->ready() > 0 || pager_->idle(); }
 
@@ -104,8 +105,6 @@ class VulkanRenderer final : public FrameRenderer {
   void stop_classifier();
   void apply_classifier_results();
   void check_validation(const char* where);
-  void fill_layers() const;
-  size_t raster_index(size_t i) const;
   void write_uniforms(int rw, int rh);
   void write_tile_ranges(int rw, int rh);
   uint32_t frame_flags() const;
@@ -161,10 +160,8 @@ class VulkanRenderer final : public FrameRenderer {
   uint32_t claimant_ = 0;             // this renderer in the pool's claims of bricks being loaded
   PageTable pt_;                      // over pages_: this renderer's words and the slots they map
   std::vector<uint32_t> pinned_;      // slots this renderer pinned (its coarsest level)
-  vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, ray_list_;
-  vk::Buffer tile_range_;       // per RAY_TILE tile of the raster, where its rays may meet anything (ray_bounds.h)
-  vk::Buffer tile_list_;        // a first pass's tiles: those with a range, then the others
-  uint32_t tiles_live_ = 0, tiles_empty_ = 0;  // counts of the two parts of tile_list_
+  vk::Buffer pages_, tf_buf_, slot_use_;
+  std::unique_ptr<FrameState> fs_;  // the frame's buffers and what a pass leaves for the next
   bool ray_bounds_ = true;      // GRIDLEAP_VK_RAY_BOUNDS=0: every tile's range is everything (benchmarks)
   VkPipelineLayout playout_ = VK_NULL_HANDLE;  // the library's, for this pool layout
   vk::UDescriptorPool dpool_;
@@ -186,8 +183,6 @@ class VulkanRenderer final : public FrameRenderer {
   std::string tf_key_;
   bool frame_started_ = false;
   bool reset_rays_ = true;
-  uint32_t listed_ = 0;     // rays the last pass left unfinished: the next resuming pass runs these
-  uint32_t list_half_ = 0;  // which half of ray_list_ holds them
   std::unique_ptr<Pager> pager_;   // loads what passes ask for while later passes raycast
   uint64_t pending_mark_ = 0;      // use mark of the last pass that asked for bricks
   bool first_pass_ = true;         // the next pass is its frame's first
@@ -198,8 +193,6 @@ class VulkanRenderer final : public FrameRenderer {
   CacheStats cache_seen_;          // the source's and the pager's figures at the last pass
   PagerStats pager_seen_;
   uint32_t pass_counter_ = 0;
-  int out_w_ = 0, out_h_ = 0;
-  int rw_ = 0, rh_ = 0;         // raster of the last pass: the frame's, or a preview's
   bool preview_next_ = false;   // the frame's next pass is its preview
 
   // Background classification after a TF change (section 3.3).
@@ -209,10 +202,6 @@ class VulkanRenderer final : public FrameRenderer {
   std::condition_variable cls_cv_;
   bool cls_running_ = false;  // under cls_mu_: the background classification has not finished
   std::vector<std::pair<uint32_t, uint32_t>> cls_results_;  // page index, word
-
-  mutable bool image_dirty_ = true, layers_dirty_ = true;
-  mutable ImageRGBA image_;
-  mutable std::vector<float> depth_, lod_, class_;
 };
 
 }  // namespace gridleap::vkr
