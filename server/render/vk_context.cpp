@@ -264,42 +264,41 @@ void Context::add_message(std::string m) {
   messages_.push_back(std::move(m));
 }
 
-VkCommandBuffer Context::begin_commands() {
-  GL_VK(vkResetCommandBuffer(cmd_, 0));
+void Context::begin(VkCommandBuffer cb) {
+  GL_VK(vkResetCommandBuffer(cb, 0));
   VkCommandBufferBeginInfo bi{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
   bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
-  GL_VK(vkBeginCommandBuffer(cmd_, &bi));
-  return cmd_;
+  GL_VK(vkBeginCommandBuffer(cb, &bi));
 }
 
-void Context::submit_and_wait(VkCommandBuffer cb) {
+void Context::submit(VkCommandBuffer cb, VkFence fence) {
   GL_VK(vkEndCommandBuffer(cb));
   VkSubmitInfo si{VK_STRUCTURE_TYPE_SUBMIT_INFO};
   si.commandBufferCount = 1;
   si.pCommandBuffers = &cb;
-  GL_VK(vkResetFences(device_, 1, &fence_));
-  GL_VK(vkQueueSubmit(queue_, 1, &si, fence_));
-  // A bounded wait: a hung device surfaces as an error instead of a hang.
-  VkResult r = vkWaitForFences(device_, 1, &fence_, VK_TRUE, 600ull * 1000 * 1000 * 1000);
-  if (r == VK_TIMEOUT) throw Error("vulkan: a submission did not finish within 600 s");
+  GL_VK(vkResetFences(device_, 1, &fence));
+  GL_VK(vkQueueSubmit(queue_, 1, &si, fence));
+}
+
+void Context::wait(VkFence fence, const char* what) {
+  VkResult r = vkWaitForFences(device_, 1, &fence, VK_TRUE, 600ull * 1000 * 1000 * 1000);
+  if (r == VK_TIMEOUT) throw Error(std::string("vulkan: ") + what + " did not finish within 600 s");
   if (r < 0) throw_vk("vkWaitForFences", r);
 }
 
-void Context::submit_upload_locked() {
-  GL_VK(vkEndCommandBuffer(upload_cmd_));
-  VkSubmitInfo si{VK_STRUCTURE_TYPE_SUBMIT_INFO};
-  si.commandBufferCount = 1;
-  si.pCommandBuffers = &upload_cmd_;
-  GL_VK(vkResetFences(device_, 1, &upload_fence_));
-  GL_VK(vkQueueSubmit(queue_, 1, &si, upload_fence_));
-  upload_pending_ = true;
+VkCommandBuffer Context::begin_commands() {
+  begin(cmd_);
+  return cmd_;
+}
+
+void Context::submit_and_wait(VkCommandBuffer cb) {
+  submit(cb, fence_);
+  wait(fence_, "a submission");
 }
 
 void Context::wait_upload_locked() {
   if (!upload_pending_) return;
-  VkResult r = vkWaitForFences(device_, 1, &upload_fence_, VK_TRUE, 600ull * 1000 * 1000 * 1000);
-  if (r == VK_TIMEOUT) throw Error("vulkan: an upload did not finish within 600 s");
-  if (r < 0) throw_vk("vkWaitForFences", r);
+  wait(upload_fence_, "an upload");
   upload_pending_ = false;
 }
 
@@ -310,6 +309,18 @@ void memory_barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags 
   mb.dstAccessMask = dst_access;
   vkCmdPipelineBarrier(cb, src, dst, 0, 1, &mb, 0, nullptr, 0, nullptr);
 }
+
+namespace {
+// Memory of type `type` for an object with requirements req, owned by the returned handle.
+UMemory allocate(const Context& ctx, const VkMemoryRequirements& req, uint32_t type) {
+  VkMemoryAllocateInfo mai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
+  mai.allocationSize = req.size;
+  mai.memoryTypeIndex = type;
+  VkDeviceMemory m = VK_NULL_HANDLE;
+  GL_VK(vkAllocateMemory(ctx.device(), &mai, nullptr, &m));
+  return UMemory(ctx.device(), m);
+}
+}  // namespace
 
 Buffer::Buffer(const Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, bool host_visible)
     : size_(size) {
@@ -322,20 +333,15 @@ Buffer::Buffer(const Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, 
   buf_ = UBuffer(ctx.device(), b);
   VkMemoryRequirements req;
   vkGetBufferMemoryRequirements(ctx.device(), b, &req);
-  VkMemoryAllocateInfo mai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
-  mai.allocationSize = req.size;
   // Host-visible buffers prefer device-local too (UMA, resizable BAR, lavapipe) and cached
   // memory, since the host reads most of them back.
-  mai.memoryTypeIndex =
-      host_visible
-          ? ctx.memory_type(req.memoryTypeBits, VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT,
-                            VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT | VK_MEMORY_PROPERTY_HOST_CACHED_BIT)
-          : ctx.memory_type(req.memoryTypeBits, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, 0);
-  VkDeviceMemory m = VK_NULL_HANDLE;
-  GL_VK(vkAllocateMemory(ctx.device(), &mai, nullptr, &m));
-  mem_ = UMemory(ctx.device(), m);
-  GL_VK(vkBindBufferMemory(ctx.device(), b, m, 0));
-  if (host_visible) GL_VK(vkMapMemory(ctx.device(), m, 0, VK_WHOLE_SIZE, 0, &mapped_));
+  mem_ = allocate(ctx, req,
+                  host_visible ? ctx.memory_type(req.memoryTypeBits,
+                                                 VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT,
+                                                 VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT | VK_MEMORY_PROPERTY_HOST_CACHED_BIT)
+                               : ctx.memory_type(req.memoryTypeBits, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, 0));
+  GL_VK(vkBindBufferMemory(ctx.device(), b, mem_.get(), 0));
+  if (host_visible) GL_VK(vkMapMemory(ctx.device(), mem_.get(), 0, VK_WHOLE_SIZE, 0, &mapped_));
 }
 
 Image3D::Image3D(const Context& ctx, VkFormat format, uint32_t w, uint32_t h, uint32_t d) {
@@ -355,13 +361,8 @@ Image3D::Image3D(const Context& ctx, VkFormat format, uint32_t w, uint32_t h, ui
   img_ = UImage(ctx.device(), img);
   VkMemoryRequirements req;
   vkGetImageMemoryRequirements(ctx.device(), img, &req);
-  VkMemoryAllocateInfo mai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
-  mai.allocationSize = req.size;
-  mai.memoryTypeIndex = ctx.memory_type(req.memoryTypeBits, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, 0);
-  VkDeviceMemory m = VK_NULL_HANDLE;
-  GL_VK(vkAllocateMemory(ctx.device(), &mai, nullptr, &m));
-  mem_ = UMemory(ctx.device(), m);
-  GL_VK(vkBindImageMemory(ctx.device(), img, m, 0));
+  mem_ = allocate(ctx, req, ctx.memory_type(req.memoryTypeBits, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, 0));
+  GL_VK(vkBindImageMemory(ctx.device(), img, mem_.get(), 0));
   VkImageViewCreateInfo vci{VK_STRUCTURE_TYPE_IMAGE_VIEW_CREATE_INFO};
   vci.image = img;
   vci.viewType = VK_IMAGE_VIEW_TYPE_3D;

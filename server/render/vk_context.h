@@ -76,12 +76,10 @@ class Context {
   void submit_upload(F&& fn) {
     std::lock_guard<std::mutex> lk(submit_mu_);
     wait_upload_locked();
-    GL_VK(vkResetCommandBuffer(upload_cmd_, 0));
-    VkCommandBufferBeginInfo bi{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
-    bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
-    GL_VK(vkBeginCommandBuffer(upload_cmd_, &bi));
+    begin(upload_cmd_);
     fn(upload_cmd_);
-    submit_upload_locked();
+    submit(upload_cmd_, upload_fence_);
+    upload_pending_ = true;
   }
   void wait_upload() {
     std::lock_guard<std::mutex> lk(submit_mu_);
@@ -90,7 +88,12 @@ class Context {
 
  private:
   void release();
-  void submit_upload_locked();
+  // Resets cb and begins it for one submission.
+  void begin(VkCommandBuffer cb);
+  // Ends cb and submits it to the queue, to signal fence.
+  void submit(VkCommandBuffer cb, VkFence fence);
+  // Waits for fence, bounded: a hung device surfaces as an error naming `what`, not a hang.
+  void wait(VkFence fence, const char* what);
   void wait_upload_locked();
   bool validation_ = false;
   VkInstance instance_ = VK_NULL_HANDLE;
