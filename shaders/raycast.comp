@@ -9,7 +9,7 @@
 
 layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
 // The source's level count and the render brick edge, fixed per renderer (VulkanRenderer::
-// pipeline_for): constant trip counts and strides let the compiler unroll and fold.
+// pipeline_key): constant trip counts and strides let the compiler unroll and fold.
 layout(constant_id = 4) const uint LEVELS = 1u;
 layout(constant_id = 5) const uint BRICK = 32u;
 
@@ -29,7 +29,7 @@ layout(std430, binding = BIND_TILE_RANGE) readonly buffer TileRange { vec2 tile_
 layout(std430, binding = BIND_TILE_LIST) readonly buffer TileList { uint tile_list[]; };
 layout(push_constant) uniform PushBlock { RaycastPush pc; };
 
-// The frame's FRAME_* flags, fixed per pipeline (VulkanRenderer::pipeline_for) so that the
+// The frame's FRAME_* flags, fixed per pipeline (VulkanRenderer::pipeline_key) so that the
 // compiler removes what the frame does not use.
 layout(constant_id = 3) const uint FRAME_FLAGS = 0u;
 

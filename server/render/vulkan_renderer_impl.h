@@ -1,9 +1,12 @@
 #pragma once
-// The Vulkan renderer's class, shared by the files that implement its parts:
-// vulkan_renderer.cpp (resources, frames, passes, read-back), vulkan_pager.cpp (paging through
-// the shared DevicePool), vulkan_classification.cpp (TF classification of bricks and cells),
-// vulkan_frame_setup.cpp (uniforms and the rays' tile ranges), vulkan_raycast.cpp (a pass's
-// dispatches, in pieces, paused and taken up again). Internal to server/render.
+// The Vulkan renderer's class: it holds the parts (vk::Context, DevicePool, PageTable in
+// page_table.h, Pager, FrameState in frame_state.h, the classifier's state) and runs a frame
+// through them. Its member functions live in files by job: vulkan_renderer.cpp (making the
+// parts, begin_frame, pass and its read-back of requests), vulkan_pager.cpp (paging through the
+// shared DevicePool into the page table), vulkan_classification.cpp (TF classification of
+// bricks and cells), vulkan_frame_setup.cpp (uniforms and the rays' tile ranges),
+// vulkan_raycast.cpp (a pass's dispatches, in pieces, paused and taken up again). Internal to
+// server/render; docs/architecture.md draws the parts.
 #include "render/vulkan_renderer.h"
 
 #include <vulkan/vulkan.h>
