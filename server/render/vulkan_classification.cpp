@@ -22,58 +22,8 @@ std::string VulkanRenderer::classify_key(const ModeParams& m) {
   }
 }
 
-// MIP and MinIP: each cell's largest (smallest) normalised value, rounded up (down) to one of
-// CELL_RADIUS_MAX - 1 steps of the brick's span of such values (the slot's last word), so that
-// the shader leaps a cell, or the whole brick, that cannot change a ray's extreme. The end value
-// (MIP 0, MinIP CELL_RADIUS_MAX) marks a cell the TF makes invisible under the mode's rule
-// (Classify::Rule::Max, Min), which every ray leaps. Layout: gridleap_shared.h.
-void VulkanRenderer::write_cell_extremes(uint32_t slot, uint32_t* w) {
-  const uint16_t* q = pool_->cells_q(slot);
-  double step = q_scale_ > 0 ? 1.0 / q_scale_ : 0.0;
-  const bool mip = cls_mode_ == Mode::Mip;
-  const uint32_t top = gpu::CELL_RADIUS_MAX;
-  std::vector<double> s(ncells_, -1.0);  // the visible cells' extremes, -1 for invisible ones
-  double lo = 1.0, hi = 0.0;
-  for (size_t c = 0; c < ncells_; ++c) {
-    // The range of what a sample in the cell reads: an extreme needs no slack.
-    double vlo = q_min_ + q[kCellRangeValues * c + 2] * step, vhi = q_min_ + q[kCellRangeValues * c + 3] * step;
-    if (!cls_.visible(vlo, vhi)) continue;
-    s[c] = cls_.normalised(mip ? vhi : vlo);
-    lo = std::min(lo, s[c]);
-    hi = std::max(hi, s[c]);
-  }
-  if (lo > hi) lo = hi = mip ? 0.0 : 1.0;  // no visible cell
-  // 16-bit unorms, widened outwards: the bounds the shader reads.
-  uint32_t lo16 = uint32_t(std::clamp(std::floor(lo * 65535.0 + 1e-9), 0.0, 65535.0));
-  uint32_t hi16 = uint32_t(std::clamp(std::ceil(hi * 65535.0 - 1e-9), 0.0, 65535.0));
-  w[cwords_ - 1] = lo16 | (hi16 << 16);
-  const double qlo = lo16 / 65535.0, qspan = (hi16 - lo16) / 65535.0, steps = double(top - 1);
-  constexpr size_t per_word = 32 / gpu::CELL_BITS;
-  for (size_t c = 0; c < ncells_; ++c) {
-    uint32_t e = mip ? 0u : top;
-    if (s[c] >= 0) {
-      // Exact steps stay; the shader's float s may pass the bound by a rounding error, which
-      // moves an extreme by as much.
-      double x = qspan > 0 ? (s[c] - qlo) / qspan * steps : 0.0;
-      e = mip ? 1u + uint32_t(std::clamp(std::ceil(x - 1e-9), 0.0, steps))
-              : uint32_t(std::clamp(std::floor(x + 1e-9), 0.0, steps));
-    }
-    w[c / per_word] |= e << (gpu::CELL_BITS * (c % per_word));
-  }
-}
-
 void VulkanRenderer::write_cell_bits(uint32_t slot) {
-  uint32_t* w = cells_.as<uint32_t>() + size_t(slot) * cwords_;
-  std::fill(w, w + cwords_, 0u);
-  if (!have_tf_) return;  // radius 0: every cell visible
-  if (cls_mode_ == Mode::Mip || cls_mode_ == Mode::Minip) return write_cell_extremes(slot, w);
-  const uint16_t* q = pool_->cells_q(slot);
-  double step = q_scale_ > 0 ? 1.0 / q_scale_ : 0.0;
-  std::vector<uint8_t> vis(ncells_);
-  for (size_t c = 0; c < ncells_; ++c) vis[c] = cls_.visible(q_min_ + q[kCellRangeValues * c] * step, q_min_ + q[kCellRangeValues * c + 1] * step);
-  std::vector<uint8_t> d = empty_radius(vis, cb_, uint8_t(gpu::CELL_RADIUS_MAX));
-  constexpr size_t per_word = 32 / gpu::CELL_BITS;
-  for (size_t c = 0; c < ncells_; ++c) w[c / per_word] |= uint32_t(d[c]) << (gpu::CELL_BITS * (c % per_word));
+  cell_words_.write(pool_->cells_q(slot), tf_classify(), cls_mode_, cells_.as<uint32_t>() + size_t(slot) * cell_words_.words());
 }
 
 void VulkanRenderer::stop_classifier() {

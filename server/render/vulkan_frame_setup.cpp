@@ -65,7 +65,7 @@ void VulkanRenderer::write_uniforms(int rw, int rh) {
   // A preview's rays are those of a frame rw x rh with the same camera; the level of detail
   // stays the frame's, so that its requests are the bricks the full-size passes need.
   u.image = {uint32_t(rw), uint32_t(rh), frame_flags(), 2 * pass_counter_};
-  u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, uint32_t(cb_)};
+  u.misc = {uint32_t(layout_.levels()), uint32_t(b_), cfg_.hash_size, uint32_t(cell_words_.per_axis())};
   u.list = fs_->list_uniform(rw);
   LevelChoice lc(info_, cam_, p_);
   GL_CHECK(lc.levels() == layout_.levels());
@@ -131,20 +131,10 @@ void VulkanRenderer::write_tile_ranges(int rw, int rh) {
       if (a < z) sc.level_t[size_t(L)] = {a * (1 - 1e-3), z * (1 + 1e-3)};
     }
     const uint32_t* cw = cells_.as<uint32_t>();
-    // MIP and MinIP cells hold extremes, not radii: invisible is the end value
-    // (write_cell_extremes), every other cell may change a ray's extreme.
-    const uint32_t invisible = p_.modes.mode == Mode::Mip     ? 0u
-                               : p_.modes.mode == Mode::Minip ? gpu::CELL_RADIUS_MAX
-                                                              : ~0u;
     sc.cells = [&](uint32_t slot, std::vector<uint8_t>& vis) {
-      constexpr size_t per_word = 32 / gpu::CELL_BITS;
-      const uint32_t* w = cw + size_t(slot) * cwords_;
-      for (size_t c = 0; c < ncells_; ++c) {
-        uint32_t bits = (w[c / per_word] >> (gpu::CELL_BITS * (c % per_word))) & gpu::CELL_RADIUS_MAX;
-        vis[c] = invisible == ~0u ? bits == 0 : bits != invisible;
-      }
+      cell_words_.visible(cw + size_t(slot) * cell_words_.words(), p_.modes.mode, vis);
     };
-    sc.cells_per_axis = cb_;
+    sc.cells_per_axis = cell_words_.per_axis();
     sc.cell = int(gpu::CELL);
     add_visible(tb, sc);
   }

@@ -45,8 +45,9 @@ void VulkanRenderer::load_brick(uint32_t i, LoadedBrick& out) const {
   void* vals = buffer_pool_ ? static_cast<void*>(scratch.data()) : out.data.data();
   src_->read_brick(L, bk, b_, int(gpu::GHOST), vals);
   out.range = brick_minmax(info_.dtype, vals, slot_voxels_);
-  out.cells_q.resize(ncells_ * kCellRangeValues);
-  cell_ranges(info_.dtype, vals, S_, cb_, q_min_, q_scale_, out.cells_q.data());
+  out.cells_q.resize(cell_words_.cells() * kCellRangeValues);
+  cell_ranges(info_.dtype, vals, S_, cell_words_.per_axis(), cell_words_.q_min(), cell_words_.q_scale(),
+              out.cells_q.data());
   if (info_.dtype == DType::I16) {
     auto* v = static_cast<uint16_t*>(vals);
     for (size_t q = 0; q < slot_voxels_; ++q) v[q] ^= 0x8000u;

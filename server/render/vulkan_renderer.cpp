@@ -65,13 +65,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   if (pt_bytes > lim.maxStorageBufferRange)
     throw Error("vulkan: page table of " + std::to_string(layout_.total()) + " bricks exceeds the device's " +
                 std::to_string(lim.maxStorageBufferRange) + "-byte storage buffers; use a larger --brick");
-  GL_CHECK(b_ % int(gpu::CELL) == 0);
-  cb_ = b_ / int(gpu::CELL);
-  ncells_ = size_t(cb_) * cb_ * cb_;
-  cwords_ = (ncells_ * gpu::CELL_BITS + 31) / 32 + 1;  // and the brick's span of extremes (gridleap_shared.h)
-  q_min_ = info_.value_range[0];
-  double q_span = info_.value_range[1] - info_.value_range[0];
-  q_scale_ = q_span > 0 ? 65535.0 / q_span : 0.0;
+  cell_words_ = CellWords(b_, info_.value_range);
 
   const VkBufferUsageFlags storage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT |
                                      VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
@@ -82,8 +76,9 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   slot_use_ = vk::Buffer(ctx_, uint64_t(slots) * 4, storage, true);
   std::memset(slot_use_.mapped(), 0, uint64_t(slots) * 4);
   fs_ = std::make_unique<FrameState>(ctx_, cfg.hash_size);
-  cells_ = vk::Buffer(ctx_, uint64_t(slots) * cwords_ * 4, storage, true);
-  std::memset(cells_.mapped(), 0, uint64_t(slots) * cwords_ * 4);  // every cell visible (radius 0) until classified
+  const uint64_t cell_bytes = uint64_t(slots) * cell_words_.words() * 4;
+  cells_ = vk::Buffer(ctx_, cell_bytes, storage, true);
+  std::memset(cells_.mapped(), 0, cell_bytes);  // every cell visible (radius 0) until classified
 
   create_pipeline();
   // The pipeline of the usual frame (perspective, greedy, unshaded) compiles while the pool is

@@ -39,8 +39,8 @@
 #include "render/brick_data.h"
 #include "render/brick_pool.h"
 #include "render/device_pool.h"
+#include "render/cell_words.h"
 #include "render/classify.h"
-#include "render/empty_radius.h"
 #include "render/frame_state.h"
 #include "render/page_table.h"
 #include "render/pager.h"
@@ -103,7 +103,6 @@ class VulkanRenderer final : public FrameRenderer {
   const Classify* tf_classify() const { return have_tf_ ? &cls_ : nullptr; }
   void reclassify(const TransferFunction& tf);  // under p_'s mode
   static std::string classify_key(const ModeParams& m);
-  void write_cell_extremes(uint32_t slot, uint32_t* w);
   void write_cell_bits(uint32_t slot);
   void stop_classifier();
   void apply_classifier_results();
@@ -171,9 +170,7 @@ class VulkanRenderer final : public FrameRenderer {
   VkDescriptorSet dset_ = VK_NULL_HANDLE;
 
   // Cells (shaders' CELL): per axis, per slot, the GPU's bits (the pool keeps their ranges).
-  int cb_ = 8;
-  size_t ncells_ = 512, cwords_ = 16;
-  double q_min_ = 0, q_scale_ = 0;                     // q = (value - q_min_) * q_scale_
+  CellWords cell_words_{32, {0.0, 1.0}};  // the words of a slot's cells (made for b_ and the source's range)
   vk::Buffer cells_;
   ThreadPool workers_;
 
