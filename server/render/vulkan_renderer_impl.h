@@ -1,7 +1,7 @@
 #pragma once
 // The Vulkan renderer's class: it holds the parts (vk::Context, DevicePool, PageTable in
-// page_table.h, Pager, FrameState in frame_state.h, the classifier's state) and runs a frame
-// through them. Its member functions live in files by job: vulkan_renderer.cpp (making the
+// page_table.h, Pager, FrameState in frame_state.h, the classifier's Classify and CellWords in
+// cell_words.h) and runs a frame through them. Its member functions live in files by job: vulkan_renderer.cpp (making the
 // parts, begin_frame, pass and its read-back of requests), vulkan_pager.cpp (paging through the
 // shared DevicePool into the page table), vulkan_classification.cpp (TF classification of
 // bricks and cells), vulkan_frame_setup.cpp (uniforms and the rays' tile ranges),
