@@ -1,9 +1,12 @@
 #pragma once
-// The Vulkan renderer's class, shared by the files that implement its parts:
-// vulkan_renderer.cpp (resources, frames, passes, read-back), vulkan_pager.cpp (paging through
-// the shared DevicePool), vulkan_classification.cpp (TF classification of bricks and cells),
-// vulkan_frame_setup.cpp (uniforms and the rays' tile ranges), vulkan_raycast.cpp (a pass's
-// dispatches, in pieces, paused and taken up again). Internal to server/render.
+// The Vulkan renderer's class: it holds the parts (vk::Context, DevicePool, PageTable in
+// page_table.h, Pager, FrameState in frame_state.h, the classifier's Classify and CellWords in
+// cell_words.h) and runs a frame through them. Its member functions live in files by job: vulkan_renderer.cpp (making the
+// parts, begin_frame, pass and its read-back of requests), vulkan_pager.cpp (paging through the
+// shared DevicePool into the page table), vulkan_classification.cpp (TF classification of
+// bricks and cells), vulkan_frame_setup.cpp (uniforms and the rays' tile ranges),
+// vulkan_raycast.cpp (a pass's dispatches, in pieces, paused and taken up again). Internal to
+// server/render; docs/architecture.md draws the parts.
 #include "render/vulkan_renderer.h"
 
 #include <vulkan/vulkan.h>
@@ -36,8 +39,9 @@
 #include "render/brick_data.h"
 #include "render/brick_pool.h"
 #include "render/device_pool.h"
+#include "render/cell_words.h"
 #include "render/classify.h"
-#include "render/empty_radius.h"
+#include "render/frame_state.h"
 #include "render/page_table.h"
 #include "render/pager.h"
 #include "render/pipeline_library.h"
@@ -52,9 +56,6 @@ inline double ms_since(Clock::time_point t) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
 }
 
-inline uint32_t resident_word(uint32_t slot) { return gpu::PT_RESIDENT | slot; }
-inline uint32_t flag_of(uint32_t w) { return w & gpu::PT_FLAG_MASK; }
-
 class VulkanRenderer final : public FrameRenderer {
  public:
   VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererConfig& cfg);
@@ -62,13 +63,13 @@ class VulkanRenderer final : public FrameRenderer {
 
   void begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) override;
   bool pass(PassStats* stats) override;
-  const ImageRGBA& image() const override;
-  const std::vector<float>& depth_layer() const override;
-  const std::vector<float>& lod_layer() const override;
-  const std::vector<float>& class_layer() const override;
+  const ImageRGBA& image() const override { return fs_->image(); }
+  const std::vector<float>& depth_layer() const override { return fs_->depth_layer(); }
+  const std::vector<float>& lod_layer() const override { return fs_->lod_layer(); }
+  const std::vector<float>& class_layer() const override { return fs_->class_layer(); }
   const BrickSource& source() const override { return *src_; }
   void set_control(std::function<PassControl()> hook) override { control_ = std::move(hook); }
-  std::vector<uint8_t> rgb8(const float background[3]) const override;
+  std::vector<uint8_t> rgb8(const float background[3]) const override { return fs_->rgb8(background); }
   // A paused pass goes on at once; otherwise a pass now must have new bricks to show.
   bool refine_ready() const override { return paused_ || !pager_ || pager_->ready() > 0 || pager_->idle(); }
 
@@ -95,21 +96,18 @@ class VulkanRenderer final : public FrameRenderer {
   void update_claims();
   // Cache and pager figures since the last pass go to this one.
   void account_loading(PassStats& ps);
-  // Brings this renderer's page table up to date with the shared pool: slots that other
-  // renderers refilled drop out, slots that now hold bricks of this source map in (under this
-  // renderer's TF). Under the pool's lock, before every pass.
+  // Brings this renderer's page table up to date with the shared pool (PageTable::sync) and
+  // writes the cell bits of the slots it maps anew. Under the pool's lock, before every pass.
   void sync_pool();
-  // Points page-table entry i at slot s (or marks it empty under the TF).
-  void map_slot(uint32_t s, uint32_t i);
+  // Points page-table entry i at slot s (or marks it empty under the TF); whether s maps i.
+  bool map_slot(uint32_t s, uint32_t i);
+  const Classify* tf_classify() const { return have_tf_ ? &cls_ : nullptr; }
   void reclassify(const TransferFunction& tf);  // under p_'s mode
   static std::string classify_key(const ModeParams& m);
-  void write_cell_extremes(uint32_t slot, uint32_t* w);
   void write_cell_bits(uint32_t slot);
   void stop_classifier();
   void apply_classifier_results();
   void check_validation(const char* where);
-  void fill_layers() const;
-  size_t raster_index(size_t i) const;
   void write_uniforms(int rw, int rh);
   void write_tile_ranges(int rw, int rh);
   uint32_t frame_flags() const;
@@ -144,7 +142,6 @@ class VulkanRenderer final : public FrameRenderer {
   bool end_raycast(PassControl c, PausedPass pp, PassStats& ps, Clock::time_point t_total, PassStats* stats);
   bool finish_pass(const PausedPass& pp, PassStats& ps, Clock::time_point t_total, PassStats* stats);
   void release_held();  // under the pool's lock
-  uint32_t* pages() const { return pages_.as<uint32_t>(); }
   // Ranges of this source's bricks read so far (the pool's, shared). Under the pool's lock.
   std::unordered_map<uint32_t, std::array<float, 2>>& learned() const { return pool_->learned(source_id_); }
 
@@ -164,22 +161,17 @@ class VulkanRenderer final : public FrameRenderer {
   std::shared_ptr<DevicePool> pool_;  // shared with every renderer of the process that fits it
   uint32_t source_id_ = 0;            // this source in the pool's keys
   uint32_t claimant_ = 0;             // this renderer in the pool's claims of bricks being loaded
-  std::vector<uint32_t> mine_;        // per slot: the brick of this source it holds that the page table maps, or kNone
-  std::vector<uint64_t> seen_;        // per slot: its generation when this renderer last looked
+  PageTable pt_;                      // over pages_: this renderer's words and the slots they map
   std::vector<uint32_t> pinned_;      // slots this renderer pinned (its coarsest level)
-  vk::Buffer uniforms_, pages_, hash_, rays_, color_, layers_, tf_buf_, slot_use_, counters_, ray_list_;
-  vk::Buffer tile_range_;       // per RAY_TILE tile of the raster, where its rays may meet anything (ray_bounds.h)
-  vk::Buffer tile_list_;        // a first pass's tiles: those with a range, then the others
-  uint32_t tiles_live_ = 0, tiles_empty_ = 0;  // counts of the two parts of tile_list_
+  vk::Buffer pages_, tf_buf_, slot_use_;
+  std::unique_ptr<FrameState> fs_;  // the frame's buffers and what a pass leaves for the next
   bool ray_bounds_ = true;      // GRIDLEAP_VK_RAY_BOUNDS=0: every tile's range is everything (benchmarks)
   VkPipelineLayout playout_ = VK_NULL_HANDLE;  // the library's, for this pool layout
   vk::UDescriptorPool dpool_;
   VkDescriptorSet dset_ = VK_NULL_HANDLE;
 
   // Cells (shaders' CELL): per axis, per slot, the GPU's bits (the pool keeps their ranges).
-  int cb_ = 8;
-  size_t ncells_ = 512, cwords_ = 16;
-  double q_min_ = 0, q_scale_ = 0;                     // q = (value - q_min_) * q_scale_
+  CellWords cell_words_{32, {0.0, 1.0}};  // the words of a slot's cells (made for b_ and the source's range)
   vk::Buffer cells_;
   ThreadPool workers_;
 
@@ -195,8 +187,6 @@ class VulkanRenderer final : public FrameRenderer {
   std::string tf_key_;
   bool frame_started_ = false;
   bool reset_rays_ = true;
-  uint32_t listed_ = 0;     // rays the last pass left unfinished: the next resuming pass runs these
-  uint32_t list_half_ = 0;  // which half of ray_list_ holds them
   std::unique_ptr<Pager> pager_;   // loads what passes ask for while later passes raycast
   uint64_t pending_mark_ = 0;      // use mark of the last pass that asked for bricks
   bool first_pass_ = true;         // the next pass is its frame's first
@@ -207,8 +197,6 @@ class VulkanRenderer final : public FrameRenderer {
   CacheStats cache_seen_;          // the source's and the pager's figures at the last pass
   PagerStats pager_seen_;
   uint32_t pass_counter_ = 0;
-  int out_w_ = 0, out_h_ = 0;
-  int rw_ = 0, rh_ = 0;         // raster of the last pass: the frame's, or a preview's
   bool preview_next_ = false;   // the frame's next pass is its preview
 
   // Background classification after a TF change (section 3.3).
@@ -218,10 +206,6 @@ class VulkanRenderer final : public FrameRenderer {
   std::condition_variable cls_cv_;
   bool cls_running_ = false;  // under cls_mu_: the background classification has not finished
   std::vector<std::pair<uint32_t, uint32_t>> cls_results_;  // page index, word
-
-  mutable bool image_dirty_ = true, layers_dirty_ = true;
-  mutable ImageRGBA image_;
-  mutable std::vector<float> depth_, lod_, class_;
 };
 
 }  // namespace gridleap::vkr
