@@ -90,10 +90,10 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
 
   load_coarsest();
   cache_seen_ = src_->cache_stats();
-  // As many loaders as decode workers; at most a staging buffer's worth of loaded bricks wait
-  // to be taken (apply_loaded uploads them a staging buffer at a time).
-  size_t max_ready = cfg_.page_ready_max > 0 ? std::min(pool_->staging_slots(), cfg_.page_ready_max)
-                                             : pool_->staging_slots();
+  // As many loaders as decode workers; by default four staging buffers' worth of loaded bricks
+  // may wait to be taken (apply_loaded uploads them a staging buffer at a time).
+  constexpr size_t kReadyStagings = 4;
+  size_t max_ready = cfg_.page_ready_max > 0 ? cfg_.page_ready_max : kReadyStagings * pool_->staging_slots();
   pager_ = std::make_unique<Pager>([this](uint32_t i, LoadedBrick& out) { load_brick(i, out, true); }, workers_.size(),
                                    max_ready);
   pager_seen_ = pager_->stats();
