@@ -92,9 +92,11 @@ GLP_CONST(uint, MAX_CLIP_PLANES, 6u);
 // CELL_RADIUS_MAX) marks a cell the TF makes invisible at and below its largest value (above its
 // smallest), leapt by every ray. The others are steps of the brick's own span: after a slot's
 // cell words, one word holds [lo, hi] (16-bit unorms of s, lo rounded down, hi up) over its
-// visible cells' extremes; a MIP cell q in 1..15 is at most lo + (hi - lo)(q - 1)/14, a MinIP cell
-// q in 0..14 at least lo + (hi - lo) q/14. A ray leaps the whole brick when hi (MIP) or lo
-// (MinIP) cannot move its extreme.
+// visible cells' extremes; a MIP cell q in 1..15 is at most hi - (hi - lo)(1 - (q - 1)/14)^2, a
+// MinIP cell q in 0..14 at least lo + (hi - lo)(q/14)^2: steps on a square, finest near hi (lo),
+// where the extreme a ray has gathered when it meets the cell mostly lies (7% fewer MIP samples
+// on the MNI rotation than even steps). A ray leaps the whole brick when hi (MIP) or lo (MinIP)
+// cannot move its extreme.
 
 GLP_CONST(uint, MAX_LEVELS, 24u);
 GLP_CONST(uint, MAX_PROBES, 10u);   // hash-table probes before a request is dropped

@@ -485,7 +485,11 @@ void main() {
           if (mode == MODE_MIP || mode == MODE_MINIP) {
             // The cell's quantised extreme: leapt (alone) when it cannot move the ray's, or
             // when the TF makes it invisible (the end value: MIP 0, MinIP CELL_RADIUS_MAX).
-            float q = span.x + (span.y - span.x) * (float(mode == MODE_MIP ? r - 1u : r) * (1.0 / float(CELL_RADIUS_MAX - 1u)));
+            // Steps on a square (gridleap_shared.h): finest near hi (MIP) or lo (MinIP), where the
+            // extremes that rays have when they meet the cell mostly lie.
+            float x = mode == MODE_MIP ? float(CELL_RADIUS_MAX - r) * (1.0 / float(CELL_RADIUS_MAX - 1u))
+                                       : float(r) * (1.0 / float(CELL_RADIUS_MAX - 1u));
+            float q = mode == MODE_MIP ? span.y - (span.y - span.x) * (x * x) : span.x + (span.y - span.x) * (x * x);
             bool still = r == (mode == MODE_MIP ? 0u : CELL_RADIUS_MAX) ||
                          (acc.g > 0.0 && (mode == MODE_MIP ? q <= acc.r : q >= acc.r));
             r = still ? 1u : 0u;

@@ -54,7 +54,10 @@ void VulkanRenderer::write_cell_extremes(uint32_t slot, uint32_t* w) {
     if (s[c] >= 0) {
       // Exact steps stay; the shader's float s may pass the bound by a rounding error, which
       // moves an extreme by as much.
-      double x = qspan > 0 ? (s[c] - qlo) / qspan * steps : 0.0;
+      // Steps on a square (gridleap_shared.h): the smallest MIP q, the largest MinIP q, whose
+      // bound holds the extreme.
+      double u = qspan > 0 ? std::clamp((s[c] - qlo) / qspan, 0.0, 1.0) : 0.0;
+      double x = (mip ? 1.0 - std::sqrt(1.0 - u) : std::sqrt(u)) * steps;
       e = mip ? 1u + uint32_t(std::clamp(std::ceil(x - 1e-9), 0.0, steps))
               : uint32_t(std::clamp(std::floor(x + 1e-9), 0.0, steps));
     }
