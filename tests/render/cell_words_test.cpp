@@ -1,6 +1,6 @@
 // The cells' words of a pool slot against naive expectations: empty radii as Chebyshev
 // distances to the visible cells, MIP and MinIP extremes decoded as the shader decodes them
-// (shaders/raycast_body.glsl) bounding each cell's true extreme within one step. No GPU.
+// (shaders/raycast_body.glsl) bounding each cell's true extreme by the nearest step. No GPU.
 #include "render/cell_words.h"
 
 #include <gtest/gtest.h>
@@ -96,9 +96,9 @@ TEST(CellWords, WithNoVisibleCellEveryRadiusIsTheCap) {
   EXPECT_EQ(w.back(), 0u);  // no span word outside MIP and MinIP
 }
 
-// MIP (MinIP): a visible cell's quantised extreme, decoded as the shader does, is at or above
-// (below) the normalised extreme of its values and within one step of the slot's span; the
-// cells the mode's rule makes invisible hold the end value.
+// MIP (MinIP): a visible cell's quantised extreme, decoded as the shader does (steps on a
+// square of the slot's span), is at or above (below) the normalised extreme of its values, and
+// the next step down (up) is not; the cells the mode's rule makes invisible hold the end value.
 void check_extremes(bool mip) {
   CellWords cw(32, kRange);
   Classify cls = mip ? band(0.55, 1.0, Classify::Rule::Max) : band(0.3, 0.6, Classify::Rule::Min);
@@ -116,7 +116,10 @@ void check_extremes(bool mip) {
   std::vector<uint32_t> w(cw.words());
   cw.write(q.data(), &cls, mip ? Mode::Mip : Mode::Minip, w.data());
   double span_lo = (w.back() & 0xFFFFu) / 65535.0, span_hi = (w.back() >> 16) / 65535.0;
-  double step = (span_hi - span_lo) / double(kMax - 1);
+  auto decode = [&](uint32_t r) {  // shaders/raycast_body.glsl
+    double x = double(mip ? kMax - r : r) / double(kMax - 1);
+    return mip ? span_hi - (span_hi - span_lo) * x * x : span_lo + (span_hi - span_lo) * x * x;
+  };
   std::vector<uint8_t> vis(cw.cells());
   cw.visible(w.data(), mip ? Mode::Mip : Mode::Minip, vis);
   int shown = 0;
@@ -131,13 +134,17 @@ void check_extremes(bool mip) {
     }
     ++shown;
     double truth = cls.normalised(mip ? vhi : vlo);
-    double got = span_lo + (span_hi - span_lo) * (double(mip ? r - 1 : r) / double(kMax - 1));
+    double got = decode(r);
     if (mip) {
       ASSERT_GE(got, truth - 1e-6) << "cell " << c;
-      ASSERT_LE(got, truth + step + 1e-6) << "cell " << c;
+      if (r > 1) {
+        ASSERT_LT(decode(r - 1), truth + 1e-6) << "cell " << c;
+      }
     } else {
       ASSERT_LE(got, truth + 1e-6) << "cell " << c;
-      ASSERT_GE(got, truth - step - 1e-6) << "cell " << c;
+      if (r + 1 < kMax) {
+        ASSERT_GT(decode(r + 1), truth - 1e-6) << "cell " << c;
+      }
     }
   }
   EXPECT_GT(shown, 50);

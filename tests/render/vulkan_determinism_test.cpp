@@ -234,7 +234,10 @@ TEST_P(Determinism, PassesPausedBetweenTheirPiecesConvergeToTheSameBytes) {
     PassStats ps, pk;
     done = r->pass(&ps);
     (ps.yielded ? yields : whole)++;
-    if (others[turn % 2]->pass(&pk)) others[++turn % 2]->begin_frame(turn % 4 < 2 ? cam_b() : cam_ortho(), tf_other(), po);
+    if (others[turn % 2]->pass(&pk)) {
+      ++turn;
+      others[turn % 2]->begin_frame(turn % 4 < 2 ? cam_b() : cam_ortho(), tf_other(), po);
+    }
     evicted += int(pk.bricks_evicted + ps.bricks_evicted);
   }
   ASSERT_TRUE(done);
