@@ -65,6 +65,8 @@ RenderService::RenderService(Catalog& catalog, Metrics& metrics, RendererConfig 
   // Host memory per session stays small beside the shared pool: a session's passes come often
   // enough to take its bricks in small batches.
   if (cfg_.page_ready_max == 0) cfg_.page_ready_max = 128;
+  // One session's paging must not slow another's warm frames: loads take what raycasts leave.
+  cfg_.pager_niceness = 19;
 }
 
 RenderService::~RenderService() { stop(); }

@@ -109,6 +109,10 @@ struct RendererConfig {
   // 0: four staging buffers' worth (256 MiB). Each pass takes them all, so this is also the most
   // bricks a pass gains: too few make a cold frame of a large source take hundreds of passes.
   size_t page_ready_max = 0;
+  // How far below the render thread the pager's loaders run (nice steps, 0..19): where cores
+  // raycast too (lavapipe), loads then take the time raycasts leave. A single renderer's loads
+  // want a share of it (5); a server's sessions that interact come first (19).
+  int pager_niceness = 5;
 };
 
 enum class PassControl { Go, Stop, Yield };

@@ -13,7 +13,8 @@ namespace gridleap {
 
 using Clock = std::chrono::steady_clock;
 
-Pager::Pager(Load load, int threads, size_t max_ready) : load_(std::move(load)), max_ready_(std::max<size_t>(1, max_ready)) {
+Pager::Pager(Load load, int threads, size_t max_ready, int niceness)
+    : load_(std::move(load)), max_ready_(std::max<size_t>(1, max_ready)), niceness_(std::clamp(niceness, 0, 19)) {
   GL_CHECK(load_);
   int n = threads > 0 ? threads : int(std::max(1u, std::thread::hardware_concurrency()));
   for (int i = 0; i < n; ++i) threads_.emplace_back([this] { work(); });
@@ -49,11 +50,11 @@ void Pager::clear_queue() {
 
 void Pager::work() {
   // Loading is background work: on a machine whose cores raycast too (a CPU Vulkan driver),
-  // the passes and the render thread go first. Linux sets niceness per thread.
+  // the passes and the render thread go first, by `niceness` steps. Linux sets it per thread.
   pid_t tid = pid_t(syscall(SYS_gettid));
   errno = 0;
   int nice_now = getpriority(PRIO_PROCESS, id_t(tid));
-  if (errno == 0) setpriority(PRIO_PROCESS, id_t(tid), std::min(19, nice_now + 5));
+  if (errno == 0) setpriority(PRIO_PROCESS, id_t(tid), std::min(19, nice_now + niceness_));
   std::unique_lock<std::mutex> lk(mu_);
   for (;;) {
     cv_work_.wait(lk, [&] { return stop_ || (!queue_.empty() && ready_full_ + loading_ < max_ready_); });

@@ -41,7 +41,8 @@ class Pager {
   // the renderer through take()).
   using Load = std::function<void(uint32_t index, LoadedBrick& out)>;
 
-  Pager(Load load, int threads, size_t max_ready);
+  // niceness: how far below the render thread the loaders run (0..19; Linux, per thread).
+  Pager(Load load, int threads, size_t max_ready, int niceness = 5);
   ~Pager();
   Pager(const Pager&) = delete;
   Pager& operator=(const Pager&) = delete;
@@ -70,6 +71,7 @@ class Pager {
 
   Load load_;
   size_t max_ready_;
+  int niceness_;
   mutable std::mutex mu_;
   std::condition_variable cv_work_;  // workers: a brick to load or room to put one
   std::condition_variable cv_done_;  // waiters: a brick loaded or failed

@@ -7,10 +7,12 @@
 namespace gridleap::vkr {
 
 namespace {
-// With a control hook the marching part is cut in this many pieces, each its own submission:
-// a pass that a newer update made stale stops, and one that another session's frame should
-// overtake pauses, within a sixteenth of its time.
-constexpr uint32_t kPieces = 16;
+// With a control hook the marching part is cut in pieces, each its own submission: a pass that
+// a newer update made stale stops, and one that another session's frame should overtake
+// pauses, within a piece's time: at least 16 pieces, more where the last raycast took longer
+// than 16 x kPieceMs (a cold pass of a large source beside a session that interacts).
+constexpr uint32_t kPieces = 16, kMaxPieces = 128;
+constexpr double kPieceMs = 8;
 }  // namespace
 
 std::vector<VulkanRenderer::RaycastPart> VulkanRenderer::raycast_parts(uint32_t flags, int rw, int rh) {
@@ -37,10 +39,11 @@ std::vector<VulkanRenderer::RaycastPart> VulkanRenderer::raycast_parts(uint32_t 
   } else if (fs_->listed() > 0) {
     parts.push_back({pipe, 0, (fs_->listed() + wg - 1) / wg});
   }
-  if (control_ && !parts.empty() && parts[0].groups >= 2 * kPieces) {
+  const uint32_t pieces = std::clamp(uint32_t(last_raycast_ms_ / kPieceMs), kPieces, kMaxPieces);
+  if (control_ && !parts.empty() && parts[0].groups >= 2 * pieces) {
     RaycastPart whole = parts[0];
     std::vector<RaycastPart> cut;
-    uint32_t per = (whole.groups + kPieces - 1) / kPieces;
+    uint32_t per = (whole.groups + pieces - 1) / pieces;
     for (uint32_t b = 0; b < whole.groups; b += per)
       cut.push_back({whole.pipe, whole.base + b, std::min(per, whole.groups - b)});
     cut.insert(cut.end(), parts.begin() + 1, parts.end());

@@ -95,7 +95,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   constexpr size_t kReadyStagings = 4;
   size_t max_ready = cfg_.page_ready_max > 0 ? cfg_.page_ready_max : kReadyStagings * pool_->staging_slots();
   pager_ = std::make_unique<Pager>([this](uint32_t i, LoadedBrick& out) { load_brick(i, out, true); }, workers_.size(),
-                                   max_ready);
+                                   max_ready, cfg_.pager_niceness);
   pager_seen_ = pager_->stats();
   {
     auto lk = pool_->lock();
