@@ -1,4 +1,5 @@
-// Classification of the Vulkan renderer's bricks and cells under its TF, in the background after a change.
+// Classification of the Vulkan renderer's bricks and cells under its TF (the background pass over
+// a store's index: BrickClassifier).
 // Vulkan structs are zero-filled by `T x{sType}`; the rest of their fields are set by name.
 #pragma GCC diagnostic ignored "-Wmissing-field-initializers"
 
@@ -26,18 +27,8 @@ void VulkanRenderer::write_cell_bits(uint32_t slot) {
   cell_words_.write(pool_->cells_q(slot), tf_classify(), cls_mode_, cells_.as<uint32_t>() + size_t(slot) * cell_words_.words());
 }
 
-void VulkanRenderer::stop_classifier() {
-  if (cls_thread_.joinable()) {
-    cls_cancel_ = true;
-    cls_thread_.join();
-  }
-  cls_cancel_ = false;
-  std::lock_guard<std::mutex> lk(cls_mu_);
-  cls_results_.clear();
-}
-
 void VulkanRenderer::reclassify(const TransferFunction& tf) {
-  stop_classifier();
+  classifier_.stop();
   cls_.set(tf, tf.effective_range(info_.value_range));
   const ModeParams& md = p_.modes;
   cls_mode_ = md.slice ? Mode::Dvr : md.mode;
@@ -62,46 +53,9 @@ void VulkanRenderer::reclassify(const TransferFunction& tf) {
 
   // Sources whose ranges are known without reading (a store's index) get a background pass,
   // coarsest level first; procedural ones are classified as their bricks arrive.
-  int top = layout_.levels() - 1;
-  if (!src_->brick_range(top, {0, 0, 0}, b_, int(gpu::GHOST))) return;
-  Classify c = cls_;
-  {
-    std::lock_guard<std::mutex> lk(cls_mu_);
-    cls_running_ = true;
-  }
-  cls_thread_ = std::thread([this, c]() {
-    std::vector<std::pair<uint32_t, uint32_t>> chunk;
-    for (int L = layout_.levels() - 1; L >= 0 && !cls_cancel_; --L) {
-      const LevelLayout& l = layout_.level(L);
-      for (int64_t z = 0; z < l.grid[2] && !cls_cancel_; ++z)
-        for (int64_t y = 0; y < l.grid[1] && !cls_cancel_; ++y) {
-          for (int64_t x = 0; x < l.grid[0]; ++x) {
-            auto r = src_->brick_range(L, {x, y, z}, b_, int(gpu::GHOST));
-            if (!r) continue;
-            uint32_t w = c.empty((*r)[0], (*r)[1]) ? gpu::PT_EMPTY : PageTable::kMissingNonempty;
-            chunk.push_back({layout_.index(L, {x, y, z}), w});
-          }
-          if (chunk.size() >= 4096) {
-            std::lock_guard<std::mutex> lk(cls_mu_);
-            cls_results_.insert(cls_results_.end(), chunk.begin(), chunk.end());
-            chunk.clear();
-          }
-        }
-    }
-    std::lock_guard<std::mutex> lk(cls_mu_);
-    cls_results_.insert(cls_results_.end(), chunk.begin(), chunk.end());
-    cls_running_ = false;
-    cls_cv_.notify_all();
-  });
-}
-
-void VulkanRenderer::apply_classifier_results() {
-  std::vector<std::pair<uint32_t, uint32_t>> res;
-  {
-    std::lock_guard<std::mutex> lk(cls_mu_);
-    res.swap(cls_results_);
-  }
-  pt_.apply(res);
+  classifier_.start(
+      layout_, [src = src_, b = b_](int L, const Dims3& brick) { return src->brick_range(L, brick, b, int(gpu::GHOST)); },
+      cls_);
 }
 
 }  // namespace gridleap::vkr

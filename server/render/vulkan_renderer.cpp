@@ -112,7 +112,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
 
 VulkanRenderer::~VulkanRenderer() {
   pager_.reset();  // its threads read through this renderer
-  stop_classifier();
+  classifier_.stop();
   {
     auto lk = pool_->lock();
     pool_->set_claims(claimant_, {});
@@ -238,13 +238,9 @@ bool VulkanRenderer::pass(PassStats* stats) {
     // A frame's first pass gives the background classification a moment (most stores are
     // classified within it): a pass over unclassified bricks treats them all as missing, which
     // makes the first image both slow and coarse. Bounded, so a slow source never blocks it.
-    std::unique_lock<std::mutex> lk(cls_mu_);
-    if (cfg_.classify_wait_ms < 0)
-      cls_cv_.wait(lk, [&] { return !cls_running_; });
-    else
-      cls_cv_.wait_for(lk, std::chrono::milliseconds(cfg_.classify_wait_ms), [&] { return !cls_running_; });
+    classifier_.wait(cfg_.classify_wait_ms);
   }
-  apply_classifier_results();
+  pt_.apply(classifier_.take());
   ps.classify_ms += ms_since(t_cls);
   // What the pager loaded since the last pass goes into the pool and the page table. Slots
   // filled now are marked past every use mark of the pass that asked for them, so they stay.

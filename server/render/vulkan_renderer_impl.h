@@ -1,12 +1,13 @@
 #pragma once
 // The Vulkan renderer's class: it holds the parts (vk::Context, DevicePool, PageTable in
-// page_table.h, Pager, FrameState in frame_state.h, the classifier's Classify and CellWords in
-// cell_words.h) and runs a frame through them. Its member functions live in files by job: vulkan_renderer.cpp (making the
-// parts, begin_frame, pass and its read-back of requests), vulkan_pager.cpp (paging through the
-// shared DevicePool into the page table), vulkan_classification.cpp (TF classification of
-// bricks and cells), vulkan_frame_setup.cpp (uniforms and the rays' tile ranges),
-// vulkan_raycast.cpp (a pass's dispatches, in pieces, paused and taken up again). Internal to
-// server/render; docs/architecture.md draws the parts.
+// page_table.h, Pager, FrameState in frame_state.h, the classifier's Classify, CellWords in
+// cell_words.h and BrickClassifier in brick_classifier.h) and runs a frame through them. Its
+// member functions live in files by job: vulkan_renderer.cpp (making the parts, begin_frame,
+// pass and its read-back of requests), vulkan_pager.cpp (paging through the shared DevicePool
+// into the page table), vulkan_classification.cpp (TF classification of bricks and cells),
+// vulkan_frame_setup.cpp (uniforms and the rays' tile ranges), vulkan_raycast.cpp (a pass's
+// dispatches, in pieces, paused and taken up again). Internal to server/render;
+// docs/architecture.md draws the parts.
 #include "render/vulkan_renderer.h"
 
 #include <vulkan/vulkan.h>
@@ -36,6 +37,7 @@
 #include "core/thread_pool.h"
 #include "core/volume.h"
 #include "gridleap_shared.h"
+#include "render/brick_classifier.h"
 #include "render/brick_data.h"
 #include "render/brick_pool.h"
 #include "render/device_pool.h"
@@ -105,8 +107,6 @@ class VulkanRenderer final : public FrameRenderer {
   void reclassify(const TransferFunction& tf);  // under p_'s mode
   static std::string classify_key(const ModeParams& m);
   void write_cell_bits(uint32_t slot);
-  void stop_classifier();
-  void apply_classifier_results();
   void check_validation(const char* where);
   void write_uniforms(int rw, int rh);
   void write_tile_ranges(int rw, int rh);
@@ -199,13 +199,7 @@ class VulkanRenderer final : public FrameRenderer {
   uint32_t pass_counter_ = 0;
   bool preview_next_ = false;   // the frame's next pass is its preview
 
-  // Background classification after a TF change (section 3.3).
-  std::thread cls_thread_;
-  std::atomic<bool> cls_cancel_{false};
-  std::mutex cls_mu_;
-  std::condition_variable cls_cv_;
-  bool cls_running_ = false;  // under cls_mu_: the background classification has not finished
-  std::vector<std::pair<uint32_t, uint32_t>> cls_results_;  // page index, word
+  BrickClassifier classifier_;  // the background pass over known ranges after a TF change (section 3.3)
 };
 
 }  // namespace gridleap::vkr
