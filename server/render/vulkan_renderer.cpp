@@ -31,12 +31,10 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   slot_voxels_ = size_t(S_) * S_ * S_;
   slot_bytes_ = slot_voxels_ * vf_.bytes;
 
+  unsigned wg_x = 8, wg_y = 8;
   if (const char* wg = std::getenv("GRIDLEAP_VK_WORKGROUP"); wg && *wg) {
-    unsigned x = 0, y = 0;
-    if (std::sscanf(wg, "%ux%u", &x, &y) != 2 || x * y == 0 || x * y > 1024)
+    if (std::sscanf(wg, "%ux%u", &wg_x, &wg_y) != 2 || wg_x * wg_y == 0 || wg_x * wg_y > 1024)
       throw UsageError(std::string("GRIDLEAP_VK_WORKGROUP: '") + wg + "' is not WxH");
-    wg_x_ = x;
-    wg_y_ = y;
   }
 
   if (const char* rb = std::getenv("GRIDLEAP_VK_RAY_BOUNDS"); rb && *rb) {
@@ -80,11 +78,12 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   cells_ = vk::Buffer(ctx_, cell_bytes, storage, true);
   std::memset(cells_.mapped(), 0, cell_bytes);  // every cell visible (radius 0) until classified
 
-  create_pipeline();
+  pass_ = std::make_unique<RaycastPass>(ctx_, buffer_pool_, wg_x, wg_y, uint32_t(vf_.bytes), uint32_t(layout_.levels()),
+                                        uint32_t(b_));
   // The pipeline of the usual frame (perspective, greedy, unshaded) compiles while the pool is
   // committed and the coarsest level loaded: on CPU drivers compiling takes as long as both.
   std::future<VkPipeline> usual = std::async(std::launch::async, [this] {
-    return ctx_.pipelines().get(pipeline_key(gpu::FRAME_GREEDY | gpu::FRAME_FRESH));
+    return ctx_.pipelines().get(pass_->key(gpu::FRAME_GREEDY | gpu::FRAME_FRESH));
   });
   resize_outputs(1, 1, false);
 
@@ -107,7 +106,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   // So do, after it, the usual first pass's variant for tiles whose rays meet nothing; one
   // compilation at a time, so that the first image does not wait for the CPU.
   ctx_.pipelines().prefetch(
-      {pipeline_key(gpu::FRAME_GREEDY), pipeline_key(gpu::FRAME_GREEDY | gpu::FRAME_FRESH | gpu::FRAME_EMPTY)});
+      {pass_->key(gpu::FRAME_GREEDY), pass_->key(gpu::FRAME_GREEDY | gpu::FRAME_FRESH | gpu::FRAME_EMPTY)});
 }
 
 VulkanRenderer::~VulkanRenderer() {
@@ -117,35 +116,9 @@ VulkanRenderer::~VulkanRenderer() {
     auto lk = pool_->lock();
     pool_->set_claims(claimant_, {});
     for (uint32_t s : pinned_) pool_->slots_lru().unpin(s);
-    release_held();
+    pass_->drop(pool_->slots_lru());
   }
   vkDeviceWaitIdle(ctx_.device());
-}
-
-void VulkanRenderer::create_pipeline() {
-  VkDevice dev = ctx_.device();
-  playout_ = ctx_.pipelines().layout(buffer_pool_);
-  VkDescriptorSetLayout dsl = ctx_.pipelines().set_layout(buffer_pool_);
-  VkDescriptorPoolSize sizes[4] = {{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 2},
-                                   {VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1},
-                                   {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, BINDING_COUNT},
-                                   {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, 1}};
-  VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
-  dpi.maxSets = 1;
-  dpi.poolSizeCount = 4;
-  dpi.pPoolSizes = sizes;
-  VkDescriptorPool dp = VK_NULL_HANDLE;
-  GL_VK(vkCreateDescriptorPool(dev, &dpi, nullptr, &dp));
-  dpool_ = vk::UDescriptorPool(dev, dp);
-  VkDescriptorSetAllocateInfo dai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
-  dai.descriptorPool = dp;
-  dai.descriptorSetCount = 1;
-  dai.pSetLayouts = &dsl;
-  GL_VK(vkAllocateDescriptorSets(dev, &dai, &dset_));
-}
-
-vk::PipelineKey VulkanRenderer::pipeline_key(uint32_t flags) const {
-  return {buffer_pool_, {wg_x_, wg_y_, uint32_t(vf_.bytes), flags, uint32_t(layout_.levels()), uint32_t(b_)}};
 }
 
 void VulkanRenderer::resize_outputs(int w, int h, bool layers) {
@@ -160,32 +133,16 @@ void VulkanRenderer::update_descriptors() {
   set_buf(BIND_TF, tf_buf_);
   set_buf(BIND_SLOT_USE, slot_use_);
   set_buf(BIND_CELLS, cells_);
-  VkDescriptorImageInfo ii = pool_->image_info();
-  VkBufferView pv = pool_->buffer_view();
-  std::vector<VkWriteDescriptorSet> writes;
-  for (uint32_t b = 0; b < BINDING_COUNT; ++b) {
-    if (b == (buffer_pool_ ? BIND_POOL : BIND_POOL_BUFFER)) continue;
-    VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
-    w.dstSet = dset_;
-    w.dstBinding = b;
-    w.descriptorCount = 1;
-    w.descriptorType = vk::PipelineLibrary::binding_type(b);
-    if (b == BIND_POOL) w.pImageInfo = &ii;
-    else if (b == BIND_POOL_BUFFER) w.pTexelBufferView = &pv;
-    else w.pBufferInfo = &bi[b];
-    writes.push_back(w);
-  }
-  vkUpdateDescriptorSets(ctx_.device(), uint32_t(writes.size()), writes.data(), 0, nullptr);
+  pass_->bind(bi, pool_->image_info(), pool_->buffer_view());
 }
 
 void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) {
   validate_camera(cam);
   validate_frame_params(p);
   resize_outputs(p.width, p.height, p.layers);
-  if (paused_) {  // a paused pass of the frame before is dropped with it
+  if (pass_->paused()) {  // a paused pass of the frame before is dropped with it
     auto lk = pool_->lock();
-    release_held();
-    paused_.reset();
+    pass_->drop(pool_->slots_lru());
   }
   cam_ = cam;
   p_ = p;
@@ -222,7 +179,7 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
 
 bool VulkanRenderer::pass(PassStats* stats) {
   if (!frame_started_) throw UsageError("pass() before begin_frame()");
-  if (paused_) return resume_pass(stats);
+  if (pass_->paused()) return resume_pass(stats);
   auto t_total = Clock::now();
   PassStats ps;
   // Waiting for bricks is outside the pool's lock: other renderers' passes go on meanwhile.
@@ -262,15 +219,15 @@ bool VulkanRenderer::pass(PassStats* stats) {
     ps.bounds_ms = ms_since(t_b);
   }
   write_uniforms(rw, rh);
-  PausedPass pp{raycast_parts(flags, rw, rh), 0, flags, rw, rh, preview, 0};
+  RaycastPass::Job pp{pass_->parts(flags, rw, rh, *fs_, bool(control_)), 0, flags, rw, rh, preview, 0};
   auto t_ray = Clock::now();
-  PassControl c = run_parts(pp.parts, &pp.next);
+  PassControl c = pass_->run(pp.parts, &pp.next, *fs_, control_);
   ps.raycast_ms = ms_since(t_ray);
   return end_raycast(c, std::move(pp), ps, t_total, stats);
 }
 
 // The pass's tail, once all its pieces have run: the read-back of its counters and requests.
-bool VulkanRenderer::finish_pass(const PausedPass& pp, PassStats& ps, Clock::time_point t_total, PassStats* stats) {
+bool VulkanRenderer::finish_pass(const RaycastPass::Job& pp, PassStats& ps, Clock::time_point t_total, PassStats* stats) {
   const int rw = pp.rw, rh = pp.rh;
   const bool preview = pp.preview, fresh = (pp.flags & gpu::FRAME_FRESH) != 0;
   last_raycast_ms_ = ps.raycast_ms;

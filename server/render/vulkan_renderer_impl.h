@@ -1,13 +1,13 @@
 #pragma once
 // The Vulkan renderer's class: it holds the parts (vk::Context, DevicePool, PageTable in
 // page_table.h, Pager, FrameState in frame_state.h, the classifier's Classify, CellWords in
-// cell_words.h and BrickClassifier in brick_classifier.h) and runs a frame through them. Its
-// member functions live in files by job: vulkan_renderer.cpp (making the parts, begin_frame,
-// pass and its read-back of requests), vulkan_pager.cpp (paging through the shared DevicePool
-// into the page table), vulkan_classification.cpp (TF classification of bricks and cells),
-// vulkan_frame_setup.cpp (uniforms and the rays' tile ranges), vulkan_raycast.cpp (a pass's
-// dispatches, in pieces, paused and taken up again). Internal to server/render;
-// docs/architecture.md draws the parts.
+// cell_words.h and BrickClassifier in brick_classifier.h, RaycastPass in raycast_pass.h) and
+// runs a frame through them. Its member functions live in files by job: vulkan_renderer.cpp
+// (making the parts, begin_frame, pass and its read-back of requests), vulkan_pager.cpp (paging
+// through the shared DevicePool into the page table), vulkan_classification.cpp (TF
+// classification of bricks and cells), vulkan_frame_setup.cpp (uniforms and the rays' tile
+// ranges), vulkan_raycast.cpp (a paused pass taken up again, and how a pass ended). Internal to
+// server/render; docs/architecture.md draws the parts.
 #include "render/vulkan_renderer.h"
 
 #include <vulkan/vulkan.h>
@@ -48,6 +48,7 @@
 #include "render/pager.h"
 #include "render/pipeline_library.h"
 #include "render/ray_bounds.h"
+#include "render/raycast_pass.h"
 #include "render/request_order.h"
 #include "render/vk_context.h"
 
@@ -73,12 +74,11 @@ class VulkanRenderer final : public FrameRenderer {
   void set_control(std::function<PassControl()> hook) override { control_ = std::move(hook); }
   std::vector<uint8_t> rgb8(const float background[3]) const override { return fs_->rgb8(background); }
   // A paused pass goes on at once; otherwise a pass now must have new bricks to show.
-  bool refine_ready() const override { return paused_ || !pager_ || pager_->ready() > 0 || pager_->idle(); }
+  bool refine_ready() const override { return pass_->paused() || !pager_ || pager_->ready() > 0 || pager_->idle(); }
 
  private:
-  void create_pipeline();
   void resize_outputs(int w, int h, bool layers);
-  void update_descriptors();
+  void update_descriptors();  // after FrameState::resize made its buffers anew
   void load_coarsest();
   // Loads bricks (page indices) at once on the workers and applies them (the coarsest level).
   // Under the pool's lock.
@@ -116,32 +116,12 @@ class VulkanRenderer final : public FrameRenderer {
   uint32_t mode_flags() const;
   double view_height() const;
   void write_mode_uniforms(gpu::ModeFrame& mf) const;
-  vk::PipelineKey pipeline_key(uint32_t flags) const;
-  // A pass's raycast as dispatches: (pipeline, first workgroup in its list, workgroups), or one
-  // 2D dispatch over the raster (gy > 0: a first pass on a workgroup shape other than the tiles').
-  struct RaycastPart {
-    VkPipeline pipe;
-    uint32_t base, groups, gy = 0;
-  };
-  // A pass between its pieces: what is left of it and what its tail needs.
-  struct PausedPass {
-    std::vector<RaycastPart> parts;
-    size_t next = 0;  // the first part not yet run
-    uint32_t flags = 0;
-    int rw = 0, rh = 0;
-    bool preview = false;
-    double raycast_ms = 0;  // of the pieces run so far
-  };
-  // Cut in pieces where a control hook is set (vulkan_raycast.cpp).
-  std::vector<RaycastPart> raycast_parts(uint32_t flags, int rw, int rh);
-  // Runs parts from *next (the first clears the pass's hash table and counters) until the last,
-  // or until the control hook says Stop or Yield between two of them; moves *next on.
-  PassControl run_parts(const std::vector<RaycastPart>& parts, size_t* next);
+  // A pass the control hook paused goes on with its remaining pieces (vulkan_raycast.cpp).
   bool resume_pass(PassStats* stats);
-  // After run_parts: a stopped pass is dropped, a yielded one kept in paused_, a whole one read back.
-  bool end_raycast(PassControl c, PausedPass pp, PassStats& ps, Clock::time_point t_total, PassStats* stats);
-  bool finish_pass(const PausedPass& pp, PassStats& ps, Clock::time_point t_total, PassStats* stats);
-  void release_held();  // under the pool's lock
+  // After RaycastPass::run: a stopped pass is dropped, a yielded one kept by the pass (its slots
+  // pinned), a whole one read back.
+  bool end_raycast(PassControl c, RaycastPass::Job pp, PassStats& ps, Clock::time_point t_total, PassStats* stats);
+  bool finish_pass(const RaycastPass::Job& pp, PassStats& ps, Clock::time_point t_total, PassStats* stats);
   // Ranges of this source's bricks read so far (the pool's, shared). Under the pool's lock.
   std::unordered_map<uint32_t, std::array<float, 2>>& learned() const { return pool_->learned(source_id_); }
 
@@ -153,7 +133,6 @@ class VulkanRenderer final : public FrameRenderer {
   int b_ = 32, S_ = 36;
   size_t slot_voxels_ = 0, slot_bytes_ = 0;  // a render brick's voxels and data bytes
   size_t dev_slot_bytes_ = 0;  // bytes of a pool slot on the device: slot_bytes_, or 4x for the corner buffer
-  uint32_t wg_x_ = 8, wg_y_ = 8;
 
   std::shared_ptr<vk::Context> ctxp_;  // the process's context for the device (Context::shared)
   vk::Context& ctx_;
@@ -166,9 +145,7 @@ class VulkanRenderer final : public FrameRenderer {
   vk::Buffer pages_, tf_buf_, slot_use_;
   std::unique_ptr<FrameState> fs_;  // the frame's buffers and what a pass leaves for the next
   bool ray_bounds_ = true;      // GRIDLEAP_VK_RAY_BOUNDS=0: every tile's range is everything (benchmarks)
-  VkPipelineLayout playout_ = VK_NULL_HANDLE;  // the library's, for this pool layout
-  vk::UDescriptorPool dpool_;
-  VkDescriptorSet dset_ = VK_NULL_HANDLE;
+  std::unique_ptr<RaycastPass> pass_;  // the raycast's descriptor set and dispatches, a paused pass
 
   // Cells (shaders' CELL): per axis, per slot, the GPU's bits (the pool keeps their ranges).
   CellWords cell_words_{32, {0.0, 1.0}};  // the words of a slot's cells (made for b_ and the source's range)
@@ -192,8 +169,6 @@ class VulkanRenderer final : public FrameRenderer {
   bool first_pass_ = true;         // the next pass is its frame's first
   double last_raycast_ms_ = 0;
   std::function<PassControl()> control_;  // set_control: asked between the pieces of a pass
-  std::optional<PausedPass> paused_;      // a pass the hook paused; begin_frame drops it
-  std::vector<uint32_t> held_;            // slots pinned while it is paused. Under the pool's lock
   CacheStats cache_seen_;          // the source's and the pager's figures at the last pass
   PagerStats pager_seen_;
   uint32_t pass_counter_ = 0;
