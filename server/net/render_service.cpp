@@ -26,7 +26,7 @@ constexpr auto kPagerPoll = std::chrono::milliseconds(3);
 constexpr double kOvertakeMs = 20.0;
 // A session ready this long without a pass goes first for one piece, however long its frame
 // has run: a session beside one that keeps the render thread busy still gets about a tenth of
-// it (a piece is a sixteenth of a pass), so it goes on paging and showing frames.
+// it (a piece is a sixteenth of a pass or less), so it goes on paging and showing frames.
 constexpr auto kStarved = std::chrono::milliseconds(250);
 }  // namespace
 
