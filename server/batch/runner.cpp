@@ -27,8 +27,12 @@ namespace fs = std::filesystem;
 namespace {
 
 // What a frame's writer needs of the renderer, copied before the next frame renders.
+// What the writer needs of a rendered frame: the 8-bit pixels for a PNG (read straight from the
+// renderer's output, a sixth of the float image's bytes), the float image and layers for an EXR.
 struct FrameCopy {
   ImageRGBA image;
+  std::vector<uint8_t> rgb;
+  int width = 0, height = 0;
   std::map<std::string, std::vector<float>> layers;
 };
 
@@ -219,6 +223,12 @@ FramePlan plan_frames(const Job& job, const RunOptions& opts) {
 
 std::shared_ptr<FrameCopy> copy_frame(const FrameRenderer& renderer, const Job& job) {
   auto frame = std::make_shared<FrameCopy>();
+  frame->width = job.width;
+  frame->height = job.height;
+  if (job.format != ImageFormat::Exr) {
+    frame->rgb = renderer.rgb8(job.background);
+    return frame;
+  }
   frame->image = renderer.image();
   for (const auto& l : job.layers) {
     if (l == "depth") frame->layers["depth"] = renderer.depth_layer();
@@ -231,7 +241,7 @@ std::shared_ptr<FrameCopy> copy_frame(const FrameRenderer& renderer, const Job& 
 std::vector<uint8_t> encode_frame(const Job& job, const FrameCopy& frame, const Camera& cam,
                                   const TransferFunction& tf, int i,
                                   const std::string& dataset_label) {
-  if (job.format != ImageFormat::Exr) return encode_png(frame.image, job.background);
+  if (job.format != ImageFormat::Exr) return encode_png_rgb8(frame.rgb, frame.width, frame.height);
   ExrExtras ex;
   ex.layers = frame.layers;
   // Only what the frame depends on goes in the header (no time, host or path), so a
