@@ -109,10 +109,12 @@ struct RendererConfig {
   // 0: four staging buffers' worth (256 MiB). Each pass takes them all, so this is also the most
   // bricks a pass gains: too few make a cold frame of a large source take hundreds of passes.
   size_t page_ready_max = 0;
-  // How far below the render thread the pager's loaders run (nice steps, 0..19): where cores
-  // raycast too (lavapipe), loads then take the time raycasts leave. A single renderer's loads
-  // want a share of it (5); a server's sessions that interact come first (19).
-  int pager_niceness = 5;
+  // How far below the render thread the pager's loaders run (nice steps, 0..19), where cores
+  // raycast too (lavapipe). A single renderer's loads go at the same priority as its raycasts
+  // (0): a brick loaded sooner saves raycasts of rays that would wait for it (the 8192^3
+  // Mandelbulb at 960x540 converges in 18 passes, not 26-36 at 5); a server's sessions that
+  // interact come before another's paging (19).
+  int pager_niceness = 0;
 };
 
 enum class PassControl { Go, Stop, Yield };

@@ -42,7 +42,7 @@ class Pager {
   using Load = std::function<void(uint32_t index, LoadedBrick& out)>;
 
   // niceness: how far below the render thread the loaders run (0..19; Linux, per thread).
-  Pager(Load load, int threads, size_t max_ready, int niceness = 5);
+  Pager(Load load, int threads, size_t max_ready, int niceness = 0);
   ~Pager();
   Pager(const Pager&) = delete;
   Pager& operator=(const Pager&) = delete;
