@@ -33,7 +33,7 @@ void VulkanRenderer::sync_pool() {
 
 // Reads brick `i` as the pool stores it (int16 shifted to uint16, corner records for the texel
 // buffer), with the value ranges of the brick and of its cells. Runs on the pager's threads and
-// the workers: reads only what the constructor fixed.
+// the workers: reads only what the constructor fixed and the classifier's atomic copy.
 void VulkanRenderer::load_brick(uint32_t i, LoadedBrick& out, bool may_drop) const {
   int L;
   Dims3 bk;
