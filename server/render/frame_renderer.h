@@ -106,8 +106,9 @@ struct RendererConfig {
   // a frame independent of timing (tests that compare them).
   int page_wait_ms = 10000;
   // Loaded bricks with data that may wait to be taken (host memory beside the shared pool);
-  // 0: four staging buffers' worth (a staging buffer holds min(budget, 64 MiB): at most 256 MiB). Each pass takes them all, so this is also the most
-  // bricks a pass gains: too few make a cold frame of a large source take hundreds of passes.
+  // 0: four staging buffers' worth (a staging buffer holds min(budget, 64 MiB): at most
+  // 256 MiB). Each pass takes them all, so this is also the most bricks a pass gains: too few
+  // make a cold frame of a large source take hundreds of passes.
   size_t page_ready_max = 0;
   // How far below the render thread the pager's loaders run (nice steps, 0..19), where cores
   // raycast too (lavapipe). A single renderer's loads go at the same priority as its raycasts
