@@ -85,6 +85,10 @@ GLP_CONST(uint, FRAME_JITTER, 0x1000u); // samples shifted by the pixel's PCG ha
 // A pipeline constant, not a uniform: lavapipe recompiles shaders per value of a uniform that
 // decides a branch (its uniform inlining), which made every pass slower and grew the heap.
 GLP_CONST(uint, FRAME_NO_LAYERS, 0x2000u);
+// Only the converged frame is used (FrameParams::progressive off): a ray that lacked data and can
+// no longer record requests (the table's shared half is full) stops there, since what it would
+// add is a coarse colour nobody sees; the next pass resumes it at its first miss all the same.
+GLP_CONST(uint, FRAME_FINAL_ONLY, 0x4000u);
 GLP_CONST(uint, MAX_CLIP_PLANES, 6u);
 // MIP and MinIP (not the other modes): a cell holds, instead of its empty radius, its largest
 // (MIP) or smallest (MinIP) normalised value quantised conservatively to CELL_RADIUS_MAX steps,

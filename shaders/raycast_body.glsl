@@ -194,7 +194,9 @@ void main() {
             }
           }
           uint wsf = ws & PT_FLAG_MASK;
-          if (Ls >= nl || wsf == PT_EMPTY_TREE) {
+          if ((fflags & FRAME_FINAL_ONLY) != 0u && table_full) {
+            t1 = t0;  // nothing left for this pass to ask for (gridleap_shared.h)
+          } else if (Ls >= nl || wsf == PT_EMPTY_TREE) {
             k = sample_past(k, texit, t0, Delta, jit);
           } else {
             float tend = min(texit, brick_exit(Ls, bks, ou, du));

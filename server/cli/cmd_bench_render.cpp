@@ -19,6 +19,7 @@ struct BenchRenderArgs {
   std::string source = "procedural:mandelbulb?size=1024", size = "1920x1080", engine = "vulkan",
               scenario = "both", strategy = "greedy", tf, out, dump_raw, first_image, pool_layout = "auto";
   int brick = 32, frames = 12, max_passes = 1000, threads = 0, preview = 0;
+  bool final_only = false;
   uint64_t pool_mb = 256, cache_mb = 1024;
   uint32_t hash_size = 4096;
   double step = 0.5, pixel_error = 1.0, ert = 0.99;
@@ -47,6 +48,8 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
   sub->add_option("--pixel-error", a->pixel_error, "LOD error bound in pixels")->capture_default_str();
   sub->add_option("--ert", a->ert, "early ray termination threshold")->capture_default_str();
   sub->add_option("--preview", a->preview, "each frame's first pass at 1/N of the size; 0: none")->capture_default_str();
+  sub->add_flag("--final-only", a->final_only,
+                 "use only converged frames, as render and batch do: unfinished passes' images are incomplete and cheaper");
   sub->add_option("--max-passes", a->max_passes, "passes per frame at most")->capture_default_str();
   sub->add_option("--threads", a->threads, "worker threads (0: all cores)")->capture_default_str();
   sub->add_option("--tf", a->tf, "transfer function JSON (default: grey ramp)");
@@ -86,6 +89,7 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
     p.shading = a->shading;
     p.max_passes = a->max_passes;
     p.preview = a->preview;
+    p.progressive = !a->final_only;
     p.strategy = parse_strategy(a->strategy);
     {
       nlohmann::json mj = {{"mode", a->mode}};
@@ -135,7 +139,7 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
                      {"cache_mb", a->cache_mb}, {"hash_size", a->hash_size}, {"frames", a->frames},
                      {"step", a->step}, {"pixel_error", a->pixel_error}, {"ert", a->ert},
                      {"full_res", a->full_res}, {"shading", a->shading}, {"strategy", a->strategy},
-                     {"max_passes", a->max_passes}, {"preview", a->preview}, {"pass_psnr", a->pass_psnr}, {"tf_digest", tf_digest(tf)},
+                     {"max_passes", a->max_passes}, {"preview", a->preview}, {"final_only", a->final_only}, {"pass_psnr", a->pass_psnr}, {"tf_digest", tf_digest(tf)},
                      {"modes", mode_to_json(p.modes)}};
     out["open_ms"] = open_ms;
     out["renderer_init_ms"] = init_ms;

@@ -123,6 +123,7 @@ int run_render(const RenderArgs& a) {
   float bg[3];
   parse_background(a.background, bg);
   p.preview = a.preview;
+  p.progressive = false;  // only the converged frame is written (an unconverged last pass completes its rays)
   p.strategy = a.strategy == "global" ? Strategy::Global : Strategy::Greedy;
   p.debug = a.debug == "classification" ? DebugView::Classification
             : a.debug == "lod"          ? DebugView::Lod

@@ -79,6 +79,11 @@ struct FrameParams {
   // The per-pixel layers (depth_layer(), lod_layer(), class_layer()). A stream that only shows
   // the colour leaves them off: a renderer then keeps no float4 per pixel for them.
   bool layers = true;
+  // The images of unfinished passes are shown (a stream, a viewer). Off where only the converged
+  // frame is used (render, batch): rays that lacked data stop once the pass can take no more of
+  // their requests, so unfinished passes cost less and their images are incomplete. Converged
+  // frames are the same bytes either way.
+  bool progressive = true;
 };
 
 // The preview factor of a cold frame (every brick missing) where the caller starts one: the

@@ -36,6 +36,8 @@ uint32_t VulkanRenderer::frame_flags() const {
   if (p_.debug == DebugView::Classification) flags |= gpu::FRAME_DEBUG_CLASS;
   if (p_.debug == DebugView::Lod) flags |= gpu::FRAME_DEBUG_LOD;
   if (!p_.layers) flags |= gpu::FRAME_NO_LAYERS;
+  // The last pass max_passes allows may be the one whose image is kept: it completes its rays.
+  if (!p_.progressive && frame_pass_ < p_.max_passes) flags |= gpu::FRAME_FINAL_ONLY;
   // A frame's first pass starts every ray afresh: its pipeline reads no ray state (and the
   // buffer needs no clearing), and writes every ray's.
   if (reset_rays_) flags |= gpu::FRAME_FRESH;

@@ -172,6 +172,7 @@ void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, 
   }
   frame_started_ = true;
   first_pass_ = true;
+  frame_pass_ = 0;
   reset_rays_ = true;
   preview_next_ = p.preview > 1;
   fs_->begin(p.width, p.height, p.layers);
@@ -187,6 +188,7 @@ bool VulkanRenderer::pass(PassStats* stats) {
   wait_for_pager(first_pass_);
   ps.page_wait_ms = ms_since(t_wait);
   first_pass_ = false;
+  ++frame_pass_;
   auto pool_lock = pool_->lock();  // held to the end of the pass: no slot it samples is evicted
   pass_counter_ = pool_->next_pass_mark();
   sync_pool();

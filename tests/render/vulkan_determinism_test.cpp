@@ -166,6 +166,39 @@ TEST_P(Determinism, PassesThatDoNotWaitForTheirBricksConvergeToTheSameBytes) {
   }
 }
 
+// Frames of which only the converged one is used (render, batch): unfinished rays stop once the
+// pass can take no more of their requests. A small table makes that happen in every pass; the
+// frame converges to the same bytes through fewer samples, and a frame cut to one pass by
+// max_passes keeps that pass's complete image.
+TEST_P(Determinism, FinalOnlyPassesConvergeToTheSameBytesThroughFewerSamples) {
+  auto src = volume();
+  FrameParams p = scene_params();
+  RendererConfig cfg = vcfg(16);
+  cfg.pool_layout = GetParam();
+  cfg.hash_size = 16;
+  cfg.pool_mb = 66;  // a pool of its own: cold
+  Converged shown = run_frame(*make_vulkan_renderer(src, cfg), cam_a(), test_tf(), p);
+  ASSERT_TRUE(shown.converged) << shown.passes << " passes";
+  ASSERT_GE(shown.passes, 3) << "the frame must page in over several passes, else this proves little";
+  FrameParams f = p;
+  f.progressive = false;
+  cfg.pool_mb = 67;
+  Converged final_only = run_frame(*make_vulkan_renderer(src, cfg), cam_a(), test_tf(), f);
+  ASSERT_TRUE(final_only.converged) << final_only.passes << " passes";
+  EXPECT_EQ(differing_floats(final_only.last, shown.last), 0u);
+  EXPECT_LT(double(final_only.total.samples), 0.9 * double(shown.total.samples))
+      << "rays that could ask for nothing more should have stopped";
+
+  FrameParams one = p, one_final = f;
+  one.max_passes = one_final.max_passes = 1;
+  cfg.pool_mb = 68;
+  Converged a = run_frame(*make_vulkan_renderer(src, cfg), cam_a(), test_tf(), one);
+  cfg.pool_mb = 69;
+  Converged b = run_frame(*make_vulkan_renderer(src, cfg), cam_a(), test_tf(), one_final);
+  ASSERT_FALSE(a.converged);
+  EXPECT_EQ(differing_floats(b.last, a.last), 0u) << "the last pass allowed completes its rays";
+}
+
 // Four renderers on one pool (the process shares it: same device, format, brick and budget),
 // their passes interleaved as the server's render thread does, on other cameras and TFs; the
 // pool is small, so they evict each other's bricks.
