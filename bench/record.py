@@ -79,8 +79,11 @@ BENCHES = {
     "soak": ("quick", [["{PY}", "bench/soak.py", "--bin", "{G}", "--sessions", "8", "--updates", "1000"]]),
     "peers": ("slow", [["{PY3}", "bench/peers/run_peers.py", "--gridleap", "{G}", "--source", MNI, "--size", "1920x1080",
                         "--frames", "11", "--reps", "2", "--mappers", "fixed,gpu", "--batch", "11"]]),
-    "scale_8192": ("slow", [SCALE + ["--source", "procedural:mandelbulb?size=8192"]]),
-    "scale_1024": ("slow", [SCALE + ["--source", "procedural:mandelbulb?size=1024"]]),
+    # The frame as `gridleap render` makes it (only the converged frame is used: --final-only),
+    # and as a viewer's stream does (every pass's image shown).
+    "scale_8192": ("slow", [SCALE + ["--source", "procedural:mandelbulb?size=8192", "--final-only"]]),
+    "scale_8192_progressive": ("slow", [SCALE + ["--source", "procedural:mandelbulb?size=8192"]]),
+    "scale_1024": ("slow", [SCALE + ["--source", "procedural:mandelbulb?size=1024", "--final-only"]]),
     # 2048^3 exported to OME-Zarr v3 (about 35 minutes here): usually imported with --import-row.
     "zarr_scale": ("import", [["{PY3}", "bench/zarr_scale.py", "--gridleap", "{G}", "--size", "2048",
                                "--frame", "1920x1080", "--engine", "vulkan"]]),
@@ -225,8 +228,9 @@ def rows_scale(edge):
                f"{f['wall_ms'] / 1000:.1f} s{cpu}; {sm['bricks_loaded']} bricks loaded (at most "
                f"{sm['working_set_bricks_max']} used by a pass), {sm['requests_dropped'] / 1e6:.0f} M requests dropped; "
                f"**peak RSS {j['peak_rss_mb']:.0f} MiB**")
-        what = f"Mandelbulb {edge}³ ({j['source']['virtual_bytes'] / 2**30:.0f} GiB virtual), cold 1080p frame"
-        if edge == 8192:
+        how = "final-only, as `gridleap render`" if j["config"]["final_only"] else "progressive, as a viewer's stream"
+        what = f"Mandelbulb {edge}³ ({j['source']['virtual_bytes'] / 2**30:.0f} GiB virtual), cold 1080p frame ({how})"
+        if edge == 8192 and j["config"]["final_only"]:
             ok = f["converged"] and f["wall_ms"] <= 49500 and j["peak_rss_mb"] < 3072
             return [row(what, fig, "≤ 49.5 s (half of 99 s), RSS < 3 GiB", ok)]
         return [row(what, fig)]
@@ -342,8 +346,8 @@ ROWS = {"import_synthetic": rows_import_synthetic, "import_mni": rows_import_mni
         "serve_cold_neighbour": rows_serve_neighbour, "serve_memory": rows_serve_memory,
         "serve_cold_first": rows_serve_cold_first, "overlap": rows_overlap, "http_cold": rows_http_cold,
         "modes": rows_modes, "soak": rows_soak, "peers": rows_peers, "scale_8192": rows_scale(8192),
-        "scale_1024": rows_scale(1024), "zarr_scale": rows_zarr}
-ROWS_WANT_RUNS = {"serve_memory", "scale_8192", "scale_1024"}  # rows from the processes' figures (peak RSS), not only their JSON
+        "scale_8192_progressive": rows_scale(8192), "scale_1024": rows_scale(1024), "zarr_scale": rows_zarr}
+ROWS_WANT_RUNS = {"serve_memory", "scale_8192", "scale_8192_progressive", "scale_1024"}  # rows from the processes' figures (peak RSS), not only their JSON
 
 
 def bench_rows(name, entry):
