@@ -279,6 +279,7 @@ Job parse_job(const nlohmann::json& j, const std::string& where, const std::stri
   // Only an EXR carries the depth, lod and class layers: a PNG job's passes do not store them.
   p.layers = job.format == ImageFormat::Exr;
   p.progressive = false;  // a batch keeps converged frames only
+  cfg.final_only_frames = true;
   // A converged frame is the same from a cold or a warm renderer (docs/rendering.md), so the
   // frames share one by default.
   job.reuse_renderer = true;

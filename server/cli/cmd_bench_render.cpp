@@ -108,6 +108,7 @@ gridleap::cli::Register reg("bench-render", 80, [](CLI::App& app, gridleap::cli:
       apply_mode_json(mj, p.modes);
     }
     RendererConfig cfg;
+    cfg.final_only_frames = a->final_only;
     cfg.engine = parse_engine(a->engine);
     cfg.brick = a->brick;
     cfg.pool_mb = a->pool_mb;

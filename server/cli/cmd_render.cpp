@@ -163,6 +163,7 @@ int run_render(const RenderArgs& a) {
   }
 
   RendererConfig cfg;
+  cfg.final_only_frames = true;
   cfg.engine = a.engine == "reference" ? Engine::Reference : Engine::Vulkan;
   cfg.brick = a.brick;
   cfg.pool_mb = a.pool_mb;

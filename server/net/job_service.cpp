@@ -246,6 +246,7 @@ void JobService::run(const std::string& id) {
   try {
     batch::Job job = batch::parse_job(spec, "job " + id, "");
     job.config = cfg_;
+    job.config.final_only_frames = !job.params.progressive;
     job.params.preview = cfg_.engine == Engine::Vulkan ? kColdPreview : 0;
     batch::RunOptions opts;
     opts.out_dir = frames.string();

@@ -107,7 +107,8 @@ struct RendererConfig {
   // How long a pass waits for the bricks the last pass asked for, at most: it waits as long as
   // the last raycast took, so that loading has at least half the time even where raycasts and
   // loads share the cores (a CPU driver), and a slow source still never stops the passes; a
-  // frame's first pass never waits. < 0: until every one has loaded, which makes the passes of
+  // frame's first pass never waits, and the pass after a preview waits for all the preview
+  // asked for (up to this bound). < 0: until every one has loaded, which makes the passes of
   // a frame independent of timing (tests that compare them).
   int page_wait_ms = 10000;
   // Loaded bricks with data that may wait to be taken (host memory beside the shared pool);
@@ -121,6 +122,10 @@ struct RendererConfig {
   // Mandelbulb at 960x540 converges in 18 passes, not 26-36 at 5); a server's sessions that
   // interact come before another's paging (19).
   int pager_niceness = 0;
+  // Its frames are mostly final-only (FrameParams::progressive off: render, batch): the pipeline
+  // variants it compiles ahead are theirs. Either way a final-only pass whose variant is still
+  // compiling runs the usual one, which saves less work but gives the same frame.
+  bool final_only_frames = false;
 };
 
 enum class PassControl { Go, Stop, Yield };

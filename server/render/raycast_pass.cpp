@@ -76,7 +76,11 @@ void RaycastPass::bind(const VkDescriptorBufferInfo (&bi)[BINDING_COUNT], VkDesc
 
 std::vector<RaycastPass::Part> RaycastPass::parts(uint32_t flags, int rw, int rh, const FrameState& fs, uint32_t cut) {
   bool fresh = (flags & gpu::FRAME_FRESH) != 0;
-  VkPipeline pipe = ctx_.pipelines().get(key(flags));
+  // FRAME_FINAL_ONLY only saves work, so until its variant is compiled (in the background) the
+  // pass runs the usual one, which the renderer compiled ahead: the first image never waits
+  // for a compilation it does not need.
+  VkPipeline pipe = (flags & gpu::FRAME_FINAL_ONLY) ? ctx_.pipelines().get_if_ready(key(flags)) : VK_NULL_HANDLE;
+  if (!pipe) pipe = ctx_.pipelines().get(key(flags & ~gpu::FRAME_FINAL_ONLY));
   uint32_t wg = wg_x_ * wg_y_;
   std::vector<Part> parts;
   // A first pass runs its tiles from tile_list: those whose rays meet something with the
@@ -91,7 +95,7 @@ std::vector<RaycastPass::Part> RaycastPass::parts(uint32_t flags, int rw, int rh
   if (by_tiles) {
     const uint32_t n_live = fs.tiles_live(), n_empty = fs.tiles_empty();
     VkPipeline pipe_empty =
-        n_empty > 0 ? ctx_.pipelines().get_if_ready(key(flags | gpu::FRAME_EMPTY)) : VK_NULL_HANDLE;
+        n_empty > 0 ? ctx_.pipelines().get_if_ready(key((flags | gpu::FRAME_EMPTY) & ~gpu::FRAME_FINAL_ONLY)) : VK_NULL_HANDLE;
     uint32_t live = pipe_empty ? n_live : n_live + n_empty;
     if (live > 0) parts.push_back({pipe, 0, live});
     if (pipe_empty) parts.push_back({pipe_empty, n_live, n_empty});

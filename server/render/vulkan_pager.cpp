@@ -179,6 +179,13 @@ void VulkanRenderer::wait_for_pager(bool first_pass) {
   // for the disk); later passes wait for their bricks as long as the last raycast took, so
   // that loading overlaps raycasting and, where both share the cores, still gets half the time.
   if (first_pass) return;
+  // After a preview (reset_rays_: the next pass starts its rays afresh), for every brick it
+  // asked for: its 1/64 of the rays asked for what the frame needs, and a full-size pass that
+  // meets them missing costs more than the wait (a third pass redoes its unfinished rays).
+  if (reset_rays_) {
+    pager_->wait_idle(std::chrono::milliseconds(wait));
+    return;
+  }
   double bound = std::min(double(wait), std::max(1.0, last_raycast_ms_));
   pager_->wait_idle(std::chrono::milliseconds(int64_t(bound)));
 }
@@ -192,6 +199,15 @@ void VulkanRenderer::take_loaded(PassStats& ps) {
     update_claims();
     throw;
   }
+  // Applied most wanted first (the order of the last request), not in the order the loaders
+  // finished: when the pool cannot take them all, which ones it takes must not depend on timing
+  // (a tiny pool otherwise took whichever bricks finished first and could cycle for hundreds of
+  // passes instead of converging in a dozen).
+  auto rank = [&](uint32_t i) {
+    auto it = request_rank_.find(i);
+    return it == request_rank_.end() ? std::numeric_limits<size_t>::max() : it->second;
+  };
+  std::stable_sort(got.begin(), got.end(), [&](const LoadedBrick& a, const LoadedBrick& b) { return rank(a.index) < rank(b.index); });
   apply_loaded(got, ps, false);
   account_loading(ps);
   if (!got.empty()) update_claims();
@@ -223,6 +239,8 @@ void VulkanRenderer::request_bricks(const std::vector<uint32_t>& keys, PassStats
                             [&](uint32_t i) { return pool_->claimed_by_other(claimant_, BrickPool::key(source_id_, i)); }),
              todo.end());
   pager_->request(todo);
+  request_rank_.clear();
+  for (size_t j = 0; j < todo.size(); ++j) request_rank_.emplace(todo[j], j);
   update_claims();
 }
 

@@ -82,8 +82,9 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
                                         uint32_t(b_));
   // The pipeline of the usual frame (perspective, greedy, unshaded) compiles while the pool is
   // committed and the coarsest level loaded: on CPU drivers compiling takes as long as both.
-  std::future<VkPipeline> usual = std::async(std::launch::async, [this] {
-    return ctx_.pipelines().get(pass_->key(gpu::FRAME_GREEDY | gpu::FRAME_FRESH));
+  const uint32_t usual_flags = gpu::FRAME_GREEDY | (cfg.final_only_frames ? gpu::FRAME_FINAL_ONLY : 0u);
+  std::future<VkPipeline> usual = std::async(std::launch::async, [this, usual_flags] {
+    return ctx_.pipelines().get(pass_->key(usual_flags | gpu::FRAME_FRESH));
   });
   resize_outputs(1, 1, false);
 
@@ -106,7 +107,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   // So do, after it, the usual first pass's variant for tiles whose rays meet nothing; one
   // compilation at a time, so that the first image does not wait for the CPU.
   ctx_.pipelines().prefetch(
-      {pass_->key(gpu::FRAME_GREEDY), pass_->key(gpu::FRAME_GREEDY | gpu::FRAME_FRESH | gpu::FRAME_EMPTY)});
+      {pass_->key(usual_flags), pass_->key(gpu::FRAME_GREEDY | gpu::FRAME_FRESH | gpu::FRAME_EMPTY)});
 }
 
 VulkanRenderer::~VulkanRenderer() {

@@ -20,6 +20,7 @@
 #include <cstdlib>
 #include <cstdio>
 #include <cstring>
+#include <unordered_map>
 #include <functional>
 #include <future>
 #include <limits>
@@ -167,6 +168,7 @@ class VulkanRenderer final : public FrameRenderer {
   std::unique_ptr<Pager> pager_;   // loads what passes ask for while later passes raycast
   uint64_t pending_mark_ = 0;      // use mark of the last pass that asked for bricks
   bool first_pass_ = true;         // the next pass is its frame's first
+  std::unordered_map<uint32_t, size_t> request_rank_;  // brick -> its place in the last request
   int frame_pass_ = 0;             // passes of this frame begun so far (max_passes: the last is progressive)
   double last_raycast_ms_ = 0;
   std::function<PassControl()> control_;  // set_control: asked between the pieces of a pass

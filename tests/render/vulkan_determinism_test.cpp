@@ -173,30 +173,50 @@ TEST_P(Determinism, PassesThatDoNotWaitForTheirBricksConvergeToTheSameBytes) {
 TEST_P(Determinism, FinalOnlyPassesConvergeToTheSameBytesThroughFewerSamples) {
   auto src = volume();
   FrameParams p = scene_params();
+  p.full_res = true;  // level 0: many more missing bricks than the table holds
   RendererConfig cfg = vcfg(16);
   cfg.pool_layout = GetParam();
-  cfg.hash_size = 16;
-  cfg.pool_mb = 66;  // a pool of its own: cold
-  Converged shown = run_frame(*make_vulkan_renderer(src, cfg), cam_a(), test_tf(), p);
+  cfg.hash_size = 8;
+  uint64_t own_pool = 66;  // each renderer a pool of its own: cold
+  auto cold = [&] {
+    cfg.pool_mb = own_pool++;
+    return make_vulkan_renderer(src, cfg);
+  };
+  // Held to the end: the device context, and with it the compiled pipelines, lives while a
+  // renderer does.
+  auto first = cold();
+  Converged shown = run_frame(*first, cam_a(), test_tf(), p);
   ASSERT_TRUE(shown.converged) << shown.passes << " passes";
   ASSERT_GE(shown.passes, 3) << "the frame must page in over several passes, else this proves little";
   FrameParams f = p;
   f.progressive = false;
-  cfg.pool_mb = 67;
-  Converged final_only = run_frame(*make_vulkan_renderer(src, cfg), cam_a(), test_tf(), f);
+  cfg.final_only_frames = true;
+  Converged final_only = run_frame(*cold(), cam_a(), test_tf(), f);
   ASSERT_TRUE(final_only.converged) << final_only.passes << " passes";
   EXPECT_EQ(differing_floats(final_only.last, shown.last), 0u);
-  EXPECT_LT(double(final_only.total.samples), 0.9 * double(shown.total.samples))
+
+  // The first pass of a cold frame (everything but the coarsest level missing) in both ways,
+  // each followed by the same complete pass (the last that max_passes allows): the first
+  // final-only pass takes far fewer samples. Until its pipeline variants have compiled (in the
+  // background; these renderers compile the usual final-only ones ahead, but not the shaded
+  // ones of this scene) a final-only pass runs the usual ones, hence a few tries.
+  FrameParams two = p, two_final = f;
+  two.max_passes = two_final.max_passes = 2;
+  Converged a = run_frame(*cold(), cam_a(), test_tf(), two), b;
+  for (int attempt = 0; attempt < 20; ++attempt) {
+    b = run_frame(*cold(), cam_a(), test_tf(), two_final);
+    if (double(b.total.samples) < 0.8 * double(a.total.samples)) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  }
+  EXPECT_LT(double(b.total.samples), 0.8 * double(a.total.samples))
       << "rays that could ask for nothing more should have stopped";
 
   FrameParams one = p, one_final = f;
   one.max_passes = one_final.max_passes = 1;
-  cfg.pool_mb = 68;
-  Converged a = run_frame(*make_vulkan_renderer(src, cfg), cam_a(), test_tf(), one);
-  cfg.pool_mb = 69;
-  Converged b = run_frame(*make_vulkan_renderer(src, cfg), cam_a(), test_tf(), one_final);
-  ASSERT_FALSE(a.converged);
-  EXPECT_EQ(differing_floats(b.last, a.last), 0u) << "the last pass allowed completes its rays";
+  Converged c1 = run_frame(*cold(), cam_a(), test_tf(), one);
+  Converged f1 = run_frame(*cold(), cam_a(), test_tf(), one_final);
+  ASSERT_FALSE(c1.converged);
+  EXPECT_EQ(differing_floats(f1.last, c1.last), 0u) << "the last pass allowed completes its rays";
 }
 
 // Four renderers on one pool (the process shares it: same device, format, brick and budget),

@@ -104,7 +104,12 @@ TEST(VulkanRenderer, SameImageWhateverBricksStrategyPoolAndHash) {
     ASSERT_TRUE(c.converged) << c.passes << " passes";
     EXPECT_GE(psnr_rgb8_covered(c.last, ref), full_res_floor_db());
     if (!images.empty()) EXPECT_GE(psnr_rgb8_covered(c.last, images[0]), full_res_floor_db());
-    if (k.pool_mb == 1) EXPECT_GT(c.total.bricks_evicted, 0u) << "the pool must be smaller than the working set";
+    if (k.pool_mb == 1) {
+      EXPECT_GT(c.total.bricks_evicted, 0u) << "the pool must be smaller than the working set";
+      // The pool takes the loaded bricks most wanted first, whatever order the loaders finished
+      // in: 9 passes here, where taking them as they came made it anything from 13 to over 200.
+      EXPECT_LE(c.passes, 30);
+    }
     if (k.hash == 8) EXPECT_GT(c.total.requests_dropped, 0u) << "a tiny table drops requests";
     images.push_back(c.last);
   }
