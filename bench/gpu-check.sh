@@ -118,10 +118,10 @@ done
 
 step scale-$scale_big 240 "$bin/gridleap" bench render --source "procedural:mandelbulb?size=$scale_big" \
   --size "$scale_size" --pool-mb "$scale_pool" --cache-mb "$scale_cache" --frames 1 --scenario rotation \
-  --engine vulkan --per-pass
+  --engine vulkan --per-pass --final-only
 step scale-$scale_small 120 "$bin/gridleap" bench render --source "procedural:mandelbulb?size=$scale_small" \
   --size "$scale_size" --pool-mb "$scale_pool" --cache-mb "$scale_cache" --frames 1 --scenario rotation \
-  --engine vulkan --per-pass
+  --engine vulkan --per-pass --final-only
 
 total=$(($(date +%s) - start))
 printf '{"bench": "gpu-check", "quick": %s, "budget_s": %s, "total_s": %s, "steps": [%s\n]}\n' \
