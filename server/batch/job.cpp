@@ -280,8 +280,7 @@ Job parse_job(const nlohmann::json& j, const std::string& where, const std::stri
   p.layers = job.format == ImageFormat::Exr;
   p.progressive = false;  // a batch keeps converged frames only
   cfg.final_only_frames = true;
-  // A converged frame is the same from a cold or a warm renderer (docs/rendering.md), so the
-  // frames share one by default.
+  // A converged frame is the same from a cold or a warm renderer (docs/rendering.md): one for all.
   job.reuse_renderer = true;
   if (j.contains("options") && j["options"].contains("reuse_renderer"))
     job.reuse_renderer = j["options"]["reuse_renderer"].get<bool>();
