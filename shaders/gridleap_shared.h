@@ -33,7 +33,13 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 #define BIND_RAY_LIST 12  // buffer uint ray_list[2 * W * H]: two halves, the rays a pass left unfinished (x | y << 16)
 #define BIND_TILE_RANGE 13  // buffer vec2 tile_range[]: per RAY_TILE^2 pixel tile, where its rays may meet anything visible (render/ray_bounds.h)
 #define BIND_TILE_LIST 14  // buffer uint tile_list[]: a first pass's tiles (x | y << 16), those with a range first
-#define BINDING_COUNT 15
+// usamplerBuffer: the same words as BIND_CELLS (R32_UINT), which MIP and MinIP read with a gather
+// in their sample loop (CPU drivers loop lane by lane over a storage-buffer load; a gather is
+// straight-line code). The other modes read BIND_CELLS, whose lane loop skips the lanes that keep
+// their cached word.
+#define BIND_CELLS_TEX 15
+#define BIND_PAGES_TEX 16  // usamplerBuffer: the page table (BIND_PAGES) for MIP and MinIP's brick loop, likewise
+#define BINDING_COUNT 17
 
 // ---- page table words (paper section 3.3) ----------------------------------------------------
 // The top two bits say what the brick is; a resident brick keeps its pool slot in the rest.

@@ -225,7 +225,8 @@ void main() {
           vec3 u = ou + tk * du;
           bk = brick_at(L, u);
           pi = page_index(L, bk);
-          w = page[pi];
+          // MIP, MinIP (which cross many bricks a ray): a gather, not a storage-buffer load.
+          w = mode == MODE_MIP || mode == MODE_MINIP ? texelFetch(page_tex, int(pi)).x : page[pi];
           texit = min(brick_exit(L, bk, ou, du), level_until(L));
           wf = w & PT_FLAG_MASK;
           if (forced || (wf != PT_EMPTY && wf != PT_EMPTY_TREE)) {
@@ -289,7 +290,10 @@ void main() {
           // over the lanes on CPU drivers, which skips the lanes that do not need it.
           const uint per_word = 32u / CELL_BITS;
           uint cw = cell_base + cidx / per_word;
-          if (cw != cached_cw) {
+          if (mode == MODE_MIP || mode == MODE_MINIP) {
+            // MIP, MinIP: a gather each iteration (their rays change word every few samples).
+            cached_bits = texelFetch(cell_tex, int(cw)).x;
+          } else if (cw != cached_cw) {
             cached_bits = cell_bits[cw];
             cached_cw = cw;
           }

@@ -33,6 +33,8 @@ layout(constant_id = 2) const uint VOXEL_BYTES = 1u;
 layout(std430, binding = BIND_SLOT_USE) coherent buffer SlotUse { uint slot_use[]; };
 layout(std430, binding = BIND_COUNTERS) coherent buffer CountersBlock { Counters counters; };
 layout(std430, binding = BIND_CELLS) readonly buffer Cells { uint cell_bits[]; };
+layout(binding = BIND_CELLS_TEX) uniform usamplerBuffer cell_tex;  // the same words, for gathers
+layout(binding = BIND_PAGES_TEX) uniform usamplerBuffer page_tex;  // page[], for gathers
 layout(std430, binding = BIND_RAY_LIST) buffer RayList { uint ray_list[]; };
 layout(std430, binding = BIND_TILE_RANGE) readonly buffer TileRange { vec2 tile_range[]; };
 layout(std430, binding = BIND_TILE_LIST) readonly buffer TileList { uint tile_list[]; };

@@ -64,7 +64,9 @@ VkDescriptorType PipelineLibrary::binding_type(uint32_t b) {
     case BIND_FRAME:
     case BIND_TF: return VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER;
     case BIND_POOL: return VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
-    case BIND_POOL_BUFFER: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+    case BIND_POOL_BUFFER:
+    case BIND_CELLS_TEX:
+    case BIND_PAGES_TEX: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
     default: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
   }
 }

@@ -37,7 +37,7 @@ RaycastPass::RaycastPass(vk::Context& ctx, bool buffer_pool, uint32_t wg_x, uint
   VkDescriptorPoolSize sizes[4] = {{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 2},
                                    {VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1},
                                    {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, BINDING_COUNT},
-                                   {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, 1}};
+                                   {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, 3}};
   VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
   dpi.maxSets = 1;
   dpi.poolSizeCount = 4;
@@ -57,7 +57,7 @@ vk::PipelineKey RaycastPass::key(uint32_t flags) const {
 }
 
 void RaycastPass::bind(const VkDescriptorBufferInfo (&bi)[BINDING_COUNT], VkDescriptorImageInfo pool_image,
-                       VkBufferView pool_buffer) {
+                       VkBufferView pool_buffer, VkBufferView cells, VkBufferView pages) {
   std::vector<VkWriteDescriptorSet> writes;
   for (uint32_t b = 0; b < BINDING_COUNT; ++b) {
     if (b == (buffer_pool_ ? BIND_POOL : BIND_POOL_BUFFER)) continue;
@@ -68,6 +68,8 @@ void RaycastPass::bind(const VkDescriptorBufferInfo (&bi)[BINDING_COUNT], VkDesc
     w.descriptorType = vk::PipelineLibrary::binding_type(b);
     if (b == BIND_POOL) w.pImageInfo = &pool_image;
     else if (b == BIND_POOL_BUFFER) w.pTexelBufferView = &pool_buffer;
+    else if (b == BIND_CELLS_TEX) w.pTexelBufferView = &cells;
+    else if (b == BIND_PAGES_TEX) w.pTexelBufferView = &pages;
     else w.pBufferInfo = &bi[b];
     writes.push_back(w);
   }

@@ -47,7 +47,7 @@ class RaycastPass {
   vk::PipelineKey key(uint32_t flags) const;
   // Points the descriptor set at the buffers (one per binding, BIND_*) and the pool's storage.
   void bind(const VkDescriptorBufferInfo (&bi)[BINDING_COUNT], VkDescriptorImageInfo pool_image,
-            VkBufferView pool_buffer);
+            VkBufferView pool_buffer, VkBufferView cells, VkBufferView pages);
 
   // The dispatches of a pass of these frame flags at rw x rh over fs's tile list or ray list;
   // cut > 0: the marching part in that many pieces (a control hook is set; pieces_for).

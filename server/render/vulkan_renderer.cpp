@@ -9,6 +9,19 @@
 namespace gridleap {
 namespace vkr {
 
+namespace {
+// An R32_UINT texel-buffer view of the first `bytes` of buf (MIP and MinIP gather its words).
+vk::UBufferView texel_view(VkDevice dev, const vk::Buffer& buf, uint64_t bytes) {
+  VkBufferViewCreateInfo bvi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
+  bvi.buffer = buf.get();
+  bvi.format = VK_FORMAT_R32_UINT;
+  bvi.range = bytes;
+  VkBufferView bv = VK_NULL_HANDLE;
+  GL_VK(vkCreateBufferView(dev, &bvi, nullptr, &bv));
+  return vk::UBufferView(dev, bv);
+}
+}  // namespace
+
 VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererConfig& cfg)
     : src_(std::move(src)),
       cfg_(cfg),
@@ -67,7 +80,8 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
 
   const VkBufferUsageFlags storage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT |
                                      VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
-  pages_ = vk::Buffer(ctx_, pt_bytes, storage, true);
+  pages_ = vk::Buffer(ctx_, pt_bytes, storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, true);
+  pages_view_ = texel_view(ctx_.device(), pages_, std::min<uint64_t>(pt_bytes, uint64_t(lim.maxTexelBufferElements) * 4));
   pt_ = PageTable({pages_.as<uint32_t>(), size_t(layout_.total())}, slots);
   tf_buf_ = vk::Buffer(ctx_, gpu::TF_ENTRIES * 16, VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
   std::memset(tf_buf_.mapped(), 0, gpu::TF_ENTRIES * 16);
@@ -75,8 +89,9 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   std::memset(slot_use_.mapped(), 0, uint64_t(slots) * 4);
   fs_ = std::make_unique<FrameState>(ctx_, cfg.hash_size);
   const uint64_t cell_bytes = uint64_t(slots) * cell_words_.words() * 4;
-  cells_ = vk::Buffer(ctx_, cell_bytes, storage, true);
+  cells_ = vk::Buffer(ctx_, cell_bytes, storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, true);
   std::memset(cells_.mapped(), 0, cell_bytes);  // every cell visible (radius 0) until classified
+  cells_view_ = texel_view(ctx_.device(), cells_, std::min<uint64_t>(cell_bytes, uint64_t(lim.maxTexelBufferElements) * 4));
 
   pass_ = std::make_unique<RaycastPass>(ctx_, buffer_pool_, wg_x, wg_y, uint32_t(vf_.bytes), uint32_t(layout_.levels()),
                                         uint32_t(b_));
@@ -133,7 +148,7 @@ void VulkanRenderer::update_descriptors() {
   set_buf(BIND_TF, tf_buf_);
   set_buf(BIND_SLOT_USE, slot_use_);
   set_buf(BIND_CELLS, cells_);
-  pass_->bind(bi, pool_->image_info(), pool_->buffer_view());
+  pass_->bind(bi, pool_->image_info(), pool_->buffer_view(), cells_view_.get(), pages_view_.get());
 }
 
 void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) {

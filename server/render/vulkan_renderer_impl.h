@@ -150,6 +150,8 @@ class VulkanRenderer final : public FrameRenderer {
   // Cells (shaders' CELL): per axis, per slot, the GPU's bits (the pool keeps their ranges).
   CellWords cell_words_{32, {0.0, 1.0}};  // the words of a slot's cells (made for b_ and the source's range)
   vk::Buffer cells_;
+  vk::UBufferView cells_view_;  // cells_ as a texel buffer (BIND_CELLS_TEX)
+  vk::UBufferView pages_view_;  // pages_ as a texel buffer (BIND_PAGES_TEX)
   ThreadPool workers_;
 
   // Frame state.
