@@ -272,6 +272,23 @@ void main() {
           span = vec2(float(sw & 0xFFFFu), float(sw >> 16u)) * (1.0 / 65535.0);
         }
         bvec3 dpos = greaterThan(du, vec3(0.0));
+        // MIP, MinIP: a leap is one cell, and where it lands is linear in the cell's index: in
+        // units of samples, cell ci's far face along an axis lies at lk_a + ci * lk_b (the brick's
+        // edge cells open: lk_edge), the brick's end at lk_end. One multiply-add a leap instead of
+        // the cube's divisions, on the chain from one sample index to the next. Landing a hundredth
+        // of a step early covers the rounding: a landing at most one sample early takes a sample of
+        // the leapt cell (which cannot move the extreme), never skips one past it.
+        vec3 lk_a = vec3(3.0e38), lk_b = vec3(0.0);
+        uvec3 lk_edge = uvec3(0u);
+        float lk_end = 0.0;
+        if (mode == MODE_MIP || mode == MODE_MINIP) {
+          bvec3 flat_ = lessThan(abs(du), vec3(1e-30));
+          vec3 sd = 1.0 / (du * Delta);
+          lk_b = mix(float(CELL) / n * sd, vec3(0.0), flat_);
+          lk_a = mix(((bo + 0.5) / n - ou) * sd - (t0 / Delta + jit) + vec3(dpos) * lk_b, vec3(3.0e38), flat_);
+          lk_edge = mix(uvec3(0u), uvec3(cb - 1u), dpos);
+          lk_end = (min(tend, t1) - t0) / Delta - jit;
+        }
         uint cached_cw = 0xFFFFFFFFu, cached_bits = 0u;
         prev_ok = false;
         // The first sample belongs to this brick by construction; later ones while inside.
@@ -309,6 +326,13 @@ void main() {
             bool still = r == (mode == MODE_MIP ? 0u : CELL_RADIUS_MAX) ||
                          (acc.g > 0.0 && (mode == MODE_MIP ? q <= acc.r : q >= acc.r));
             r = still ? 1u : 0u;
+          }
+          if (r != 0u && (mode == MODE_MIP || mode == MODE_MINIP)) {
+            vec3 xf = mix(lk_a + vec3(ci) * lk_b, vec3(3.0e38), equal(ci, lk_edge));
+            float xc = min(min(xf.x, min(xf.y, xf.z)), lk_end);
+            k = align_up(max(k + 1u, uint(max(ceil(xc - 0.01), 0.0))), es);
+            flags |= RAY_LEAPT;
+            continue;
           }
           if (r != 0u) {
             // The cube of cells within r - 1 of this one is empty: the next sample is the first
