@@ -363,26 +363,16 @@ void main() {
           if (mode != MODE_DVR) {
             lod_sum += float(Ls);  // modes other than DVR: the mean level of the samples
             if (mode == MODE_MIP || mode == MODE_MINIP) {
-              // The next sample too where it lies in this brick (and is kept): one iteration for
-              // two. An extreme is order-independent, and a sample the cells would have let the
-              // ray leap cannot change the pixel, so the pair is exact.
-              float t2 = t0 + (float(k + m) + jit) * Delta;
-              vec3 uu2 = ou + t2 * du;
-              bool two = t2 < min(tend, t1) && ((fflags & FRAME_CUT) == 0u || kept(uu2));
-              vec3 local2 = clamp(clamp(uu2 * n - 0.5, vec3(0.0), n - 1.0) - bo, vec3(-0.5), vec3(fb - 0.5));
-              float s2 = two ? clamp(texel_at(slot_base, local2) * fr.value_map.x + fr.value_map.y, 0.0, 1.0) : s;
-              s = mode == MODE_MIP ? max(s, s2) : min(s, s2);
-              nsamp += two ? 1u : 0u;
-              lod_sum += two ? float(Ls) : 0.0;
               // acc.r: the extreme so far, acc.g: 1 once there is one (main turns it into colour).
               if (acc.g == 0.0 || (mode == MODE_MIP ? s > acc.r : s < acc.r)) acc.r = s;
               acc.g = 1.0;
               flags |= RAY_SAMPLED;
-              k += two ? 2u * m : m;
-              // Nothing passes the end of the TF's range: the ray is done (acc.a ends it at its
-              // next brick; until then every cell is leapt). No break here: a loop exit that
-              // waits for the sample's value would chain each iteration to the last one's gathers.
-              if (mode == MODE_MIP ? acc.r >= 1.0 : acc.r <= 0.0) acc.a = 1.0;
+              k += m;
+              // Nothing passes the end of the TF's range: the ray is done (acc.a ends it).
+              if (mode == MODE_MIP ? acc.r >= 1.0 : acc.r <= 0.0) {
+                acc.a = 1.0;
+                break;
+              }
               continue;
             }
             // Mode iso (section 8): the first crossing between two consecutive kept samples.
