@@ -1,5 +1,6 @@
 // Body of the raycast, shared by the atlas-sampling shader variants.
 // Expects: FRAME_FLAGS, LEVELS, BRICK, fr, page[], hash_table[], rays4[], out_color[], out_layers[], tf[], slot_use[], cell_bits[],
+// cell_tex and page_tex (texel-buffer views of cell_bits[] and page[]),
 // counters, and float sample_brick(uint slot, vec3 slot_base, vec3 p): the trilinear value at
 // p = local brick coordinate + GHOST (voxel centres at integers) of the brick in `slot`, whose
 // first texel sits at slot_base in the atlas.
