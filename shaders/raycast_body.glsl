@@ -1,5 +1,6 @@
 // Body of the raycast, shared by the atlas-sampling shader variants.
 // Expects: FRAME_FLAGS, LEVELS, BRICK, fr, page[], hash_table[], rays4[], out_color[], out_layers[], tf[], slot_use[], cell_bits[],
+// cell_tex and page_tex (texel-buffer views of cell_bits[] and page[]),
 // counters, and float sample_brick(uint slot, vec3 slot_base, vec3 p): the trilinear value at
 // p = local brick coordinate + GHOST (voxel centres at integers) of the brick in `slot`, whose
 // first texel sits at slot_base in the atlas.
@@ -227,7 +228,8 @@ void main() {
           vec3 u = ou + tk * du;
           bk = brick_at(L, u);
           pi = page_index(L, bk);
-          w = page[pi];
+          // MIP, MinIP (which cross many bricks a ray): a gather, not a storage-buffer load.
+          w = mode == MODE_MIP || mode == MODE_MINIP ? texelFetch(page_tex, int(pi)).x : page[pi];
           texit = min(brick_exit(L, bk, ou, du), level_until(L));
           wf = w & PT_FLAG_MASK;
           if (forced || (wf != PT_EMPTY && wf != PT_EMPTY_TREE)) {
@@ -273,6 +275,23 @@ void main() {
           span = vec2(float(sw & 0xFFFFu), float(sw >> 16u)) * (1.0 / 65535.0);
         }
         bvec3 dpos = greaterThan(du, vec3(0.0));
+        // MIP, MinIP: a leap is one cell, and where it lands is linear in the cell's index: in
+        // units of samples, cell ci's far face along an axis lies at lk_a + ci * lk_b (the brick's
+        // edge cells open: lk_edge), the brick's end at lk_end. One multiply-add a leap instead of
+        // the cube's divisions, on the chain from one sample index to the next. Landing a hundredth
+        // of a step early covers the rounding: a landing at most one sample early takes a sample of
+        // the leapt cell (which cannot move the extreme), never skips one past it.
+        vec3 lk_a = vec3(3.0e38), lk_b = vec3(0.0);
+        uvec3 lk_edge = uvec3(0u);
+        float lk_end = 0.0;
+        if (mode == MODE_MIP || mode == MODE_MINIP) {
+          bvec3 flat_ = lessThan(abs(du), vec3(1e-30));
+          vec3 sd = 1.0 / (du * Delta);
+          lk_b = mix(float(CELL) / n * sd, vec3(0.0), flat_);
+          lk_a = mix(((bo + 0.5) / n - ou) * sd - (t0 / Delta + jit) + vec3(dpos) * lk_b, vec3(3.0e38), flat_);
+          lk_edge = mix(uvec3(0u), uvec3(cb - 1u), dpos);
+          lk_end = (min(tend, t1) - t0) / Delta - jit;
+        }
         uint cached_cw = 0xFFFFFFFFu, cached_bits = 0u;
         prev_ok = false;
         // The first sample belongs to this brick by construction; later ones while inside.
@@ -291,7 +310,10 @@ void main() {
           // over the lanes on CPU drivers, which skips the lanes that do not need it.
           const uint per_word = 32u / CELL_BITS;
           uint cw = cell_base + cidx / per_word;
-          if (cw != cached_cw) {
+          if (mode == MODE_MIP || mode == MODE_MINIP) {
+            // MIP, MinIP: a gather each iteration (their rays change word every few samples).
+            cached_bits = texelFetch(cell_tex, int(cw)).x;
+          } else if (cw != cached_cw) {
             cached_bits = cell_bits[cw];
             cached_cw = cw;
           }
@@ -307,6 +329,13 @@ void main() {
             bool still = r == (mode == MODE_MIP ? 0u : CELL_RADIUS_MAX) ||
                          (acc.g > 0.0 && (mode == MODE_MIP ? q <= acc.r : q >= acc.r));
             r = still ? 1u : 0u;
+          }
+          if (r != 0u && (mode == MODE_MIP || mode == MODE_MINIP)) {
+            vec3 xf = mix(lk_a + vec3(ci) * lk_b, vec3(3.0e38), equal(ci, lk_edge));
+            float xc = min(min(xf.x, min(xf.y, xf.z)), lk_end);
+            k = align_up(max(k + 1u, uint(max(ceil(xc - 0.01), 0.0))), es);
+            flags |= RAY_LEAPT;
+            continue;
           }
           if (r != 0u) {
             // The cube of cells within r - 1 of this one is empty: the next sample is the first
