@@ -64,7 +64,8 @@ BENCHES = {
                            ["{PY3}", "bench/plot.py", "docs/bench/data/paper-640x360", "--png", "docs/bench/img/640x360"]]),
     "serve_interaction": ("serve", [serve("--scenario", "interaction", "--size", "1280x720", "--updates", "20")]),
     "serve_second_session": ("serve", [serve("--scenario", "second-session", "--size", "960x540")] * 3),
-    "serve_cold_neighbour": ("serve", [serve("--scenario", "cold-neighbour", "--size", "960x540", "--updates", "20")]),
+    # Five runs: the p90 of 20 updates moves by a frame or two from run to run; the row is the median.
+    "serve_cold_neighbour": ("serve", [serve("--scenario", "cold-neighbour", "--size", "960x540", "--updates", "20")] * 5),
     "serve_memory": ("serve", [serve("--sessions", str(n), "--size", "960x540", "--updates", "5", "--engine", "vulkan")
                                for n in (1, 8)]),
     "serve_cold_first": ("serve", [["{PY}", "bench/serve_cold_first.py", "--gridleap", "{G}", "--data", "data/stores",
@@ -258,10 +259,13 @@ def rows_serve_second(res):
 
 
 def rows_serve_neighbour(res):
-    j = res[0]
-    return [row("warm frames of one session while another pages a cold dataset (" + j["cold_dataset"] + "), 960×540",
+    ordered = sorted(res, key=lambda r: r["p90_ratio"])
+    j = ordered[len(ordered) // 2]
+    return [row(f"warm frames of one session while another pages a cold dataset ({j['cold_dataset']}), 960×540, "
+                f"median of {len(res)} runs",
                 f"p90 update → converged {ms(j['warm_alone_ms']['p90'])} alone, "
-                f"{ms(j['warm_beside_cold_ms']['p90'])} beside the cold session: **{ratio(j['p90_ratio'])}**",
+                f"{ms(j['warm_beside_cold_ms']['p90'])} beside the cold session: **{ratio(j['p90_ratio'])}** "
+                f"(runs: {', '.join(ratio(r['p90_ratio']) for r in res)})",
                 "≤ 1.5×", j["p90_ratio"] <= 1.5)]
 
 
