@@ -82,7 +82,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
                                      VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
   pages_ = vk::Buffer(ctx_, pt_bytes, storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, true);
   pages_view_ = texel_view(ctx_.device(), pages_, std::min<uint64_t>(pt_bytes, uint64_t(lim.maxTexelBufferElements) * 4));
-  pages_view_whole_ = pt_bytes <= uint64_t(lim.maxTexelBufferElements) * 4;
+  texel_views_whole_ = pt_bytes <= uint64_t(lim.maxTexelBufferElements) * 4;
   pt_ = PageTable({pages_.as<uint32_t>(), size_t(layout_.total())}, slots);
   tf_buf_ = vk::Buffer(ctx_, gpu::TF_ENTRIES * 16, VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, true);
   std::memset(tf_buf_.mapped(), 0, gpu::TF_ENTRIES * 16);
@@ -93,6 +93,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   cells_ = vk::Buffer(ctx_, cell_bytes, storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, true);
   std::memset(cells_.mapped(), 0, cell_bytes);  // every cell visible (radius 0) until classified
   cells_view_ = texel_view(ctx_.device(), cells_, std::min<uint64_t>(cell_bytes, uint64_t(lim.maxTexelBufferElements) * 4));
+  texel_views_whole_ = texel_views_whole_ && cell_bytes <= uint64_t(lim.maxTexelBufferElements) * 4;
 
   pass_ = std::make_unique<RaycastPass>(ctx_, buffer_pool_, wg_x, wg_y, uint32_t(vf_.bytes), uint32_t(layout_.levels()),
                                         uint32_t(b_));
@@ -156,10 +157,10 @@ void VulkanRenderer::update_descriptors() {
 void VulkanRenderer::begin_frame(const Camera& cam, const TransferFunction& tf, const FrameParams& p) {
   validate_camera(cam);
   validate_frame_params(p);
-  if ((p.modes.mode == Mode::Mip || p.modes.mode == Mode::Minip) && !p.modes.slice && !pages_view_whole_)
-    throw UsageError("vulkan: MIP and MinIP read the page table as a texel buffer, and its " +
-                     std::to_string(layout_.total()) + " bricks exceed the device's " +
-                     std::to_string(ctx_.props().limits.maxTexelBufferElements) + " texels; use a larger --brick");
+  if ((p.modes.mode == Mode::Mip || p.modes.mode == Mode::Minip) && !p.modes.slice && !texel_views_whole_)
+    throw UsageError("vulkan: MIP and MinIP read the page table and the cell words as texel buffers, and the " +
+                     std::to_string(layout_.total()) + "-brick page table or the pool's cell words exceed the device's " +
+                     std::to_string(ctx_.props().limits.maxTexelBufferElements) + " texels; use a larger --brick or a smaller --pool-mb");
   resize_outputs(p.width, p.height, p.layers);
   if (pass_->paused()) {  // a paused pass of the frame before is dropped with it
     auto lk = pool_->lock();

@@ -153,7 +153,7 @@ class VulkanRenderer final : public FrameRenderer {
   vk::Buffer cells_;
   vk::UBufferView cells_view_;  // cells_ as a texel buffer (BIND_CELLS_TEX)
   vk::UBufferView pages_view_;  // pages_ as a texel buffer (BIND_PAGES_TEX)
-  bool pages_view_whole_ = true;  // it covers every word (MIP and MinIP frames need that)
+  bool texel_views_whole_ = true;  // both cover every word (MIP and MinIP frames need that)
   ThreadPool workers_;
 
   // Frame state.
