@@ -163,8 +163,10 @@ DevicePool::DevicePool(std::shared_ptr<vk::Context> ctxp, const DevicePoolSpec& 
   cell_q_.assign(n * ncells_ * kCellRangeValues, 0);
   gen_.assign(n, 0);
   size_t staging_bytes = std::min<size_t>(size_t(64) << 20, std::max<size_t>(dev_slot_bytes_, spec.budget_mb << 20));
-  staging_slots_ = std::max<size_t>(1, staging_bytes / dev_slot_bytes_);
-  staging_ = vk::Buffer(ctx, staging_slots_ * dev_slot_bytes_, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, true);
+  size_t staging_slots = std::max<size_t>(1, staging_bytes / dev_slot_bytes_);
+  staging_ = vk::Buffer(ctx, staging_slots * dev_slot_bytes_, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, true);
+  // A quarter is kept for bricks that loaded without a slot, so that their upload finds one.
+  staging_free_ = std::make_unique<StagingSlots>(staging_slots, std::max<size_t>(1, staging_slots / 4));
 
   // The pool is cleared, and so committed, at creation: its memory is the budget whatever the
   // data (on a GPU it is device memory from the start; on a CPU driver an untouched allocation
@@ -252,39 +254,89 @@ bool DevicePool::claimed_by_other(uint32_t claimant, uint64_t key) const {
   return it != claims_.end() && it->second != claimant;
 }
 
-void DevicePool::upload(const std::vector<std::pair<size_t, uint32_t>>& copies) {
+namespace {
+// A leased staging slot: its memory until upload() takes it; destroyed unused, free again.
+class StagingLease final : public BrickBytes {
+ public:
+  StagingLease(std::shared_ptr<DevicePool> pool, StagingSlots* free, uint8_t* at, size_t slot)
+      : pool_(std::move(pool)), free_(free), at_(at), slot_(slot) {}
+  ~StagingLease() override {
+    if (free_) free_->give_back(slot_);
+  }
+  uint8_t* bytes() override { return at_; }
+  // The slot, no longer given back here: the upload frees it by its fence.
+  size_t hand_over() {
+    free_ = nullptr;
+    return slot_;
+  }
+
+ private:
+  std::shared_ptr<DevicePool> pool_;  // the staging memory lives as long as a lease does
+  StagingSlots* free_;
+  uint8_t* at_;
+  size_t slot_;
+};
+}  // namespace
+
+std::unique_ptr<BrickBytes> DevicePool::lease_staging(bool from_reserve) {
+  std::optional<size_t> s = staging_free_->take(from_reserve);
+  if (!s) {
+    staging_free_->completed(ctx_->uploads_completed());
+    s = staging_free_->take(from_reserve);
+  }
+  if (!s) return nullptr;
+  return std::make_unique<StagingLease>(shared_from_this(), staging_free_.get(),
+                                        staging_.as<uint8_t>() + *s * dev_slot_bytes_, *s);
+}
+
+void DevicePool::finish_uploads() {
+  ctx_->wait_upload();
+  staging_free_->completed(ctx_->uploads_completed());
+}
+
+void DevicePool::upload(std::vector<std::pair<std::unique_ptr<BrickBytes>, uint32_t>> copies) {
   if (copies.empty()) return;
+  std::vector<std::pair<size_t, uint32_t>> at;
+  for (auto& [lease, slot] : copies) {
+    auto* l = dynamic_cast<StagingLease*>(lease.get());
+    GL_CHECK(l);  // only this pool's staging slots are uploaded
+    at.push_back({l->hand_over(), slot});
+  }
+  uint64_t n = 0;
   if (buffer_) {
     std::vector<VkBufferCopy> regions;
-    for (auto [j, slot] : copies) regions.push_back({j * dev_slot_bytes_, uint64_t(slot) * dev_slot_bytes_, dev_slot_bytes_});
-    ctx_->submit_upload([&](VkCommandBuffer cb) {
+    for (auto [j, slot] : at) regions.push_back({j * dev_slot_bytes_, uint64_t(slot) * dev_slot_bytes_, dev_slot_bytes_});
+    n = ctx_->submit_upload([&](VkCommandBuffer cb) {
       vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT,
                          VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT);
       vkCmdCopyBuffer(cb, staging_.get(), pool_buf_.get(), uint32_t(regions.size()), regions.data());
       vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
                          VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
     });
-    return;
+  } else {
+    std::vector<VkBufferImageCopy> regions;
+    for (auto [j, slot] : at) {
+      VkBufferImageCopy r{};
+      r.bufferOffset = j * dev_slot_bytes_;
+      r.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+      r.imageOffset = {int32_t(slot % px_) * S_, int32_t((slot / px_) % py_) * S_, int32_t(slot / (px_ * py_)) * S_};
+      r.imageExtent = {uint32_t(S_), uint32_t(S_), uint32_t(S_)};
+      regions.push_back(r);
+    }
+    n = ctx_->submit_upload([&](VkCommandBuffer cb) {
+      atlas_barrier(cb, atlas_.get(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
+                    VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
+                    VK_ACCESS_TRANSFER_WRITE_BIT);
+      vkCmdCopyBufferToImage(cb, staging_.get(), atlas_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
+                             uint32_t(regions.size()), regions.data());
+      atlas_barrier(cb, atlas_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL,
+                    VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                    VK_ACCESS_SHADER_READ_BIT);
+    });
   }
-  std::vector<VkBufferImageCopy> regions;
-  for (auto [j, slot] : copies) {
-    VkBufferImageCopy r{};
-    r.bufferOffset = j * dev_slot_bytes_;
-    r.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
-    r.imageOffset = {int32_t(slot % px_) * S_, int32_t((slot / px_) % py_) * S_, int32_t(slot / (px_ * py_)) * S_};
-    r.imageExtent = {uint32_t(S_), uint32_t(S_), uint32_t(S_)};
-    regions.push_back(r);
-  }
-  ctx_->submit_upload([&](VkCommandBuffer cb) {
-    atlas_barrier(cb, atlas_.get(), VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
-                  VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
-                  VK_ACCESS_TRANSFER_WRITE_BIT);
-    vkCmdCopyBufferToImage(cb, staging_.get(), atlas_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
-                           uint32_t(regions.size()), regions.data());
-    atlas_barrier(cb, atlas_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL,
-                  VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                  VK_ACCESS_SHADER_READ_BIT);
-  });
+  // Submitting this one waited for the one before: its slots are free now, these once it is done.
+  staging_free_->completed(n - 1);
+  for (auto [j, slot] : at) staging_free_->uploading(j, n);
 }
 
 VkDescriptorImageInfo DevicePool::image_info() const {

@@ -20,6 +20,8 @@
 #include "render/brick_data.h"
 #include "render/brick_pool.h"
 #include "render/frame_renderer.h"
+#include "render/pager.h"
+#include "render/staging_slots.h"
 #include "render/vk_context.h"
 
 namespace gridleap {
@@ -33,7 +35,7 @@ struct DevicePoolSpec {
   auto operator<=>(const DevicePoolSpec&) const = default;
 };
 
-class DevicePool {
+class DevicePool : public std::enable_shared_from_this<DevicePool> {
  public:
   // The process's pool for this context and spec (layout Auto resolved first), made on first
   // use. Throws UsageError when the layout cannot hold the budget, Error on device failure.
@@ -86,16 +88,17 @@ class DevicePool {
   // Marks of raycast passes, increasing across every session (so LRU compares them).
   uint32_t next_pass_mark();
 
-  // The staging memory, once the device has finished the last upload from it.
-  uint8_t* staging() {
-    ctx_->wait_upload();
-    return staging_.as<uint8_t>();
-  }
-  size_t staging_slots() const { return staging_slots_; }
-  // Copies staging slots to pool slots (pairs of staging index, pool slot) without waiting:
-  // passes submitted after it sample the new contents; staging() waits for it (released by
-  // its fence, not by a wait on each submission).
-  void upload(const std::vector<std::pair<size_t, uint32_t>>& copies);
+  // A staging slot for a brick's bytes, held until upload() takes it or the result is
+  // destroyed; none when no slot is free (outside the reserve unless from_reserve). Thread-safe
+  // without lock(): the pager's threads load into it.
+  std::unique_ptr<BrickBytes> lease_staging(bool from_reserve);
+  size_t staging_slots() const { return staging_free_->slots(); }
+  // Copies the leased staging slots to pool slots (pairs of lease, pool slot) without waiting:
+  // passes submitted after it sample the new contents. The slots are free again once the
+  // device has finished the copy (its fence), not by a wait on each submission.
+  void upload(std::vector<std::pair<std::unique_ptr<BrickBytes>, uint32_t>> copies);
+  // Waits for the upload in flight, freeing its staging slots.
+  void finish_uploads();
   ~DevicePool() { ctx_->wait_upload(); }
 
   // The descriptor of the pool's binding (BIND_POOL or BIND_POOL_BUFFER).
@@ -115,7 +118,7 @@ class DevicePool {
   vk::UBufferView pool_view_;
   vk::USampler sampler_;
   vk::Buffer staging_;
-  size_t staging_slots_ = 0;
+  std::unique_ptr<StagingSlots> staging_free_;  // which staging slots are free
   BrickPool slots_;
   std::unordered_map<uint64_t, uint32_t> where_;  // key -> slot
   std::vector<std::array<float, 2>> range_;

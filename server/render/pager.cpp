@@ -81,7 +81,7 @@ void Pager::work() {
       if (!error_) error_ = err;
     } else {
       ++stats_.bricks;
-      ready_full_ += !b.data.empty();
+      ready_full_ += b.has_data();
       ready_.push_back(std::move(b));
     }
     cv_done_.notify_all();
@@ -99,7 +99,7 @@ std::vector<LoadedBrick> Pager::take(size_t max) {
     }
     while (!ready_.empty() && out.size() < max) {
       pending_.erase(ready_.front().index);
-      ready_full_ -= !ready_.front().data.empty();
+      ready_full_ -= ready_.front().has_data();
       out.push_back(std::move(ready_.front()));
       ready_.pop_front();
     }

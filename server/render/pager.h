@@ -16,6 +16,7 @@
 #include <deque>
 #include <exception>
 #include <functional>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <unordered_set>
@@ -23,11 +24,23 @@
 
 namespace gridleap {
 
+// Memory outside the brick that holds its bytes: a staging slot that the upload copies from
+// as it is (render/staging_slots.h). Destroyed unused, it gives the memory back.
+class BrickBytes {
+ public:
+  virtual ~BrickBytes() = default;
+  virtual uint8_t* bytes() = 0;
+};
+
 struct LoadedBrick {
-  uint32_t index = 0;            // the brick's page index
-  std::vector<uint8_t> data;     // its values as the pool stores them; none: empty under the TF
-  std::array<float, 2> range{};  // raw value range
-  std::vector<uint16_t> cells_q; // quantised ranges of its cells, kCellRangeValues per cell (brick_data.h)
+  uint32_t index = 0;                  // the brick's page index
+  // Its values as the pool stores them, in `staged` or else in `data`; neither: empty under the TF.
+  std::unique_ptr<BrickBytes> staged;
+  std::vector<uint8_t> data;
+  std::array<float, 2> range{};        // raw value range
+  std::vector<uint16_t> cells_q;       // quantised ranges of its cells, kCellRangeValues per cell (brick_data.h)
+  bool has_data() const { return staged || !data.empty(); }
+  const uint8_t* bytes() const { return staged ? staged->bytes() : data.data(); }
 };
 
 struct PagerStats {

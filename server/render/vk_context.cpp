@@ -296,6 +296,16 @@ void Context::submit_and_wait(VkCommandBuffer cb) {
   wait(fence_, "a submission");
 }
 
+uint64_t Context::uploads_completed() {
+  std::lock_guard<std::mutex> lk(submit_mu_);
+  if (upload_pending_) {
+    VkResult r = vkGetFenceStatus(device_, upload_fence_);
+    if (r < 0) throw_vk("vkGetFenceStatus", r);
+    if (r == VK_SUCCESS) upload_pending_ = false;
+  }
+  return upload_pending_ ? uploads_submitted_ - 1 : uploads_submitted_;
+}
+
 void Context::wait_upload_locked() {
   if (!upload_pending_) return;
   wait(upload_fence_, "an upload");

@@ -72,19 +72,23 @@ class Context {
   // copies. Later submissions on the queue see its writes when fn ends with a barrier into their
   // stage (submission order spans submissions). One upload is in flight at a time: this and
   // wait_upload() wait for the one before, whose staging memory is free only then.
+  // Uploads are numbered from 1 in submission order; returns this one's number.
   template <typename F>
-  void submit_upload(F&& fn) {
+  uint64_t submit_upload(F&& fn) {
     std::lock_guard<std::mutex> lk(submit_mu_);
     wait_upload_locked();
     begin(upload_cmd_);
     fn(upload_cmd_);
     submit(upload_cmd_, upload_fence_);
     upload_pending_ = true;
+    return ++uploads_submitted_;
   }
   void wait_upload() {
     std::lock_guard<std::mutex> lk(submit_mu_);
     wait_upload_locked();
   }
+  // The number of the last upload known to have completed, asking the device without waiting.
+  uint64_t uploads_completed();
 
  private:
   void release();
@@ -111,6 +115,7 @@ class Context {
   VkCommandBuffer upload_cmd_ = VK_NULL_HANDLE;
   VkFence upload_fence_ = VK_NULL_HANDLE;
   bool upload_pending_ = false;  // under submit_mu_
+  uint64_t uploads_submitted_ = 0;  // under submit_mu_
   std::mutex msg_mu_;
   std::vector<std::string> messages_;
   std::mutex submit_mu_;

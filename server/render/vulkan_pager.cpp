@@ -39,27 +39,31 @@ void VulkanRenderer::load_brick(uint32_t i, LoadedBrick& out, bool may_drop) con
   Dims3 bk;
   GL_CHECK(layout_.decode(i, &L, &bk));
   out.index = i;
-  out.data.resize(dev_slot_bytes_);
-  // The buffer pool's records are built from the brick read into a scratch buffer.
-  std::vector<uint8_t> scratch(buffer_pool_ ? slot_bytes_ : 0);
-  void* vals = buffer_pool_ ? static_cast<void*>(scratch.data()) : out.data.data();
-  src_->read_brick(L, bk, b_, int(gpu::GHOST), vals);
-  out.range = brick_minmax(info_.dtype, vals, slot_voxels_);
+  // Read into scratch memory: staging memory may be uncached for the host (write-combined), so
+  // it is only written, once, in order.
+  std::vector<uint8_t> vals(slot_bytes_);
+  src_->read_brick(L, bk, b_, int(gpu::GHOST), vals.data());
+  out.range = brick_minmax(info_.dtype, vals.data(), slot_voxels_);
   if (may_drop) {
     std::shared_ptr<const Classify> cls = load_cls_.load();
-    if (cls && cls->empty(out.range[0], out.range[1])) {
-      out.data = {};
-      return;
-    }
+    if (cls && cls->empty(out.range[0], out.range[1])) return;
   }
   out.cells_q.resize(cell_words_.cells() * kCellRangeValues);
-  cell_ranges(info_.dtype, vals, S_, cell_words_.per_axis(), cell_words_.q_min(), cell_words_.q_scale(),
+  cell_ranges(info_.dtype, vals.data(), S_, cell_words_.per_axis(), cell_words_.q_min(), cell_words_.q_scale(),
               out.cells_q.data());
   if (info_.dtype == DType::I16) {
-    auto* v = static_cast<uint16_t*>(vals);
+    auto* v = reinterpret_cast<uint16_t*>(vals.data());
     for (size_t q = 0; q < slot_voxels_; ++q) v[q] ^= 0x8000u;
   }
-  if (buffer_pool_) expand_corners(vf_.bytes, vals, S_, out.data.data());
+  // Straight into a staging slot when one is free (the upload copies it from there); a brick
+  // memory of its own otherwise, copied into staging when it is applied.
+  out.staged = pool_->lease_staging(false);
+  uint8_t* dst = out.staged ? out.staged->bytes() : (out.data.resize(dev_slot_bytes_), out.data.data());
+  if (buffer_pool_) {
+    expand_corners(vf_.bytes, vals.data(), S_, dst);
+  } else {
+    std::memcpy(dst, vals.data(), slot_bytes_);
+  }
 }
 
 std::vector<uint32_t> VulkanRenderer::to_load(const std::vector<uint32_t>& indices, PassStats& ps, bool pin) {
@@ -111,60 +115,71 @@ void VulkanRenderer::apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& p
   if (bricks.empty()) return;
   // Not cut to the free slots: bricks found empty once read take none, and on sparse data most
   // loads are such (applying stops below when the pool has no slot left).
-  const size_t staging_slots = pool_->staging_slots();
   auto t_up = Clock::now();
-  for (size_t base = 0; base < bricks.size(); base += staging_slots) {
-    uint8_t* stage = pool_->staging();  // free once the device has copied the batch before
-    size_t n = std::min(staging_slots, bricks.size() - base);
-    std::vector<std::pair<size_t, uint32_t>> copies;
-    std::vector<std::pair<uint32_t, uint32_t>> words;
-    std::vector<uint32_t> cells_todo;
-    bool full = false;
-    for (size_t j = 0; j < n; ++j) {
-      LoadedBrick& lb = bricks[base + j];
-      uint32_t i = lb.index;
-      learned()[i] = lb.range;
-      // Loaded for an earlier frame or TF, and resident or classified since: nothing to do.
-      if (!pin && !pt_.missing(i)) continue;
-      if (uint32_t have = pool_->find(BrickPool::key(source_id_, i)); !pin && have != BrickPool::kNone) {
-        if (map_slot(have, i)) cells_todo.push_back(have);
-        continue;
-      }
-      bool empty = have_tf_ && cls_.empty(lb.range[0], lb.range[1]);
-      if (lb.data.empty()) {  // empty under the TF it was loaded with; a newer TF asks again
-        if (empty) words.push_back({i, gpu::PT_EMPTY});
-        continue;
-      }
-      if (empty && !pin) {
-        words.push_back({i, gpu::PT_EMPTY});
-        continue;
-      }
-      uint64_t evicted = BrickPool::kNoKey;
-      uint32_t slot = pool_->allocate(BrickPool::key(source_id_, i), &evicted);
-      if (slot == BrickPool::kNone) {  // every slot left is needed by this pass
-        full = true;
-        continue;
-      }
-      if (evicted != BrickPool::kNoKey) ++ps.bricks_evicted;
-      if (pin) {
-        pool_->slots_lru().pin(slot);
-        pinned_.push_back(slot);
-      }
-      pool_->set_contents(slot, lb.range, lb.cells_q.data());
-      // The slot's last brick: this renderer's page table lets go of it now, other renderers'
-      // when they see the slot's new generation (sync_pool).
-      pt_.fill(slot, i, pool_->generation(slot), !empty);
-      std::memcpy(stage + copies.size() * dev_slot_bytes_, lb.data.data(), dev_slot_bytes_);
-      copies.push_back({copies.size(), slot});
-      if (!empty) cells_todo.push_back(slot);
-      words.push_back({i, empty ? gpu::PT_EMPTY : PageTable::resident_word(slot)});
-      ++ps.bricks_loaded;
-    }
-    pool_->upload(copies);
+  std::vector<std::pair<std::unique_ptr<BrickBytes>, uint32_t>> copies;
+  std::vector<std::pair<uint32_t, uint32_t>> words;
+  std::vector<uint32_t> cells_todo;
+  bool full = false;
+  // The batch so far goes to the device, its page-table words and cell bits with it.
+  auto flush = [&] {
+    pool_->upload(std::move(copies));
+    copies.clear();
     workers_.parallel_for(cells_todo.size(), [&](size_t j) { write_cell_bits(cells_todo[j]); });
     for (auto [i, w] : words) pt_.set(i, w);
-    if (full) break;
+    cells_todo.clear();
+    words.clear();
+  };
+  for (LoadedBrick& lb : bricks) {
+    uint32_t i = lb.index;
+    learned()[i] = lb.range;
+    // Loaded for an earlier frame or TF, and resident or classified since: nothing to do.
+    if (!pin && !pt_.missing(i)) continue;
+    if (uint32_t have = pool_->find(BrickPool::key(source_id_, i)); !pin && have != BrickPool::kNone) {
+      if (map_slot(have, i)) cells_todo.push_back(have);
+      continue;
+    }
+    bool empty = have_tf_ && cls_.empty(lb.range[0], lb.range[1]);
+    if (!lb.has_data()) {  // empty under the TF it was loaded with; a newer TF asks again
+      if (empty) words.push_back({i, gpu::PT_EMPTY});
+      continue;
+    }
+    if (empty && !pin) {
+      words.push_back({i, gpu::PT_EMPTY});
+      continue;
+    }
+    if (full) continue;
+    uint64_t evicted = BrickPool::kNoKey;
+    uint32_t slot = pool_->allocate(BrickPool::key(source_id_, i), &evicted);
+    if (slot == BrickPool::kNone) {  // every slot left is needed by this pass
+      full = true;
+      continue;
+    }
+    if (evicted != BrickPool::kNoKey) ++ps.bricks_evicted;
+    std::unique_ptr<BrickBytes> stage = std::move(lb.staged);
+    if (!stage) {  // loaded when no staging slot was free: copied into one of the reserve
+      stage = pool_->lease_staging(true);
+      if (!stage) {
+        flush();
+        pool_->finish_uploads();
+        stage = pool_->lease_staging(true);
+      }
+      GL_CHECK(stage);  // the reserve is free once no upload is in flight
+      std::memcpy(stage->bytes(), lb.data.data(), dev_slot_bytes_);
+    }
+    if (pin) {
+      pool_->slots_lru().pin(slot);
+      pinned_.push_back(slot);
+    }
+    pool_->set_contents(slot, lb.range, lb.cells_q.data());
+    // The slot's last brick: this renderer's page table lets go of it now, other renderers'
+    // when they see the slot's new generation (sync_pool).
+    pt_.fill(slot, i, pool_->generation(slot), !empty);
+    copies.push_back({std::move(stage), slot});
+    if (!empty) cells_todo.push_back(slot);
+    words.push_back({i, empty ? gpu::PT_EMPTY : PageTable::resident_word(slot)});
+    ++ps.bricks_loaded;
   }
+  flush();
   ps.upload_ms += ms_since(t_up);
 }
 

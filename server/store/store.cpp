@@ -323,22 +323,31 @@ void StoreSource::read_brick(int level, const Dims3& brick, int b, int g, void* 
         held[s] = disk_brick(level, p);
         held_dims[s] = store_.stored_dims(level, p);
       }
+  // A row's runs of consecutive stored voxels within one disk brick, the same for every row:
+  // each becomes one memcpy (found once, not per row: a loader spent a quarter of its time here).
+  struct Run {
+    int64_t i, n, local;
+    size_t slot;
+  };
+  std::vector<Run> runs;
+  for (int64_t i = 0; i < len;) {
+    int64_t e = i + 1;
+    while (e < len && m[0].db[e] == m[0].db[i] && m[0].local[e] == m[0].local[e - 1] + 1) ++e;
+    runs.push_back({i, e - i, m[0].local[i], slot_of(m[0], m[0].db[i])});
+    i = e;
+  }
   auto* dst = static_cast<uint8_t*>(out);
+  const size_t nx = m[0].distinct.size(), ny = m[1].distinct.size();
   for (int64_t k = 0; k < len; ++k) {
     size_t sz = slot_of(m[2], m[2].db[k]);
     for (int64_t j = 0; j < len; ++j) {
       size_t sy = slot_of(m[1], m[1].db[j]);
       uint8_t* row = dst + size_t((k * len + j) * len) * vs;
-      int64_t i = 0;
-      while (i < len) {
-        // A run of consecutive stored voxels within one disk brick becomes one memcpy.
-        int64_t e = i + 1;
-        while (e < len && m[0].db[e] == m[0].db[i] && m[0].local[e] == m[0].local[e - 1] + 1) ++e;
-        size_t s = (sz * m[1].distinct.size() + sy) * m[0].distinct.size() + slot_of(m[0], m[0].db[i]);
+      for (const Run& r : runs) {
+        size_t s = (sz * ny + sy) * nx + r.slot;
         const Dims3& sd = held_dims[s];
-        size_t src = size_t((m[2].local[k] * sd[1] + m[1].local[j]) * sd[0] + m[0].local[i]);
-        std::memcpy(row + size_t(i) * vs, held[s]->data() + src * vs, size_t(e - i) * vs);
-        i = e;
+        size_t src = size_t((m[2].local[k] * sd[1] + m[1].local[j]) * sd[0] + r.local);
+        std::memcpy(row + size_t(r.i) * vs, held[s]->data() + src * vs, size_t(r.n) * vs);
       }
     }
   }
