@@ -10,6 +10,8 @@
 #   test_batch    the batch tests (sequences, resume and shards on the Vulkan engine)
 #   peers         the gridleap half of bench/peers/run_peers.py: MNI T1, 1920x1080, step 0.5,
 #                 a 6-frame rotation, 3 runs, each with its first image (for the PSNR at home)
+#   overlap       3 cold renders of the MNI T1 at the peers' size with --stats (one process
+#                 each): whether loading hides behind raycasting once the device raycasts
 #   scale         the scale bench: procedural:mandelbulb?size=8192, 1080p, pool 512 MiB, cache
 #                 1 GiB, one frame (docs/benchmarks.md), and the same at size=1024 for the ratio
 #
@@ -113,6 +115,13 @@ while [ "$rep" -lt "$peers_reps" ]; do
   step "peers-gridleap-$rep" 60 "$bin/gridleap" bench render --source "$mni" --size "$peers_size" \
     --engine vulkan --frames "$peers_frames" --scenario rotation --step 0.5 --preview 8 --pool-mb 64 \
     --first-image "$res/peers-gridleap-$rep.png"
+  rep=$((rep + 1))
+done
+
+rep=0
+while [ "$rep" -lt 3 ]; do
+  step "overlap-$rep" 60 "$bin/gridleap" render "$mni" -o "$res/overlap-$rep.png" --size "$peers_size" \
+    --stats "$res/overlap-$rep.json"
   rep=$((rep + 1))
 done
 

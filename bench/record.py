@@ -285,14 +285,19 @@ def rows_serve_cold_first(res):
 
 
 def rows_overlap(res):
-    parts, ok = [], True
+    parts, cpu, ok = [], [], True
+    cores = os.cpu_count() or 1
     for r in res:
         t = r["total"]
         load = t["load_ms"] + t["upload_ms"]
         ok = ok and t["total_ms"] <= max(t["raycast_ms"], load)
         parts.append(f"{t['total_ms']:.0f} vs {t['raycast_ms']:.0f} + {load:.0f}")
+        # On a CPU driver raycasting and loading share the cores: no schedule beats CPU / cores.
+        cpu.append(f"{t['cpu_ms']:.0f} ms ({t['cpu_ms'] / t['total_ms']:.2f} of {cores} cores busy, "
+                   f"bound {t['cpu_ms'] / cores:.0f} ms)")
     return [row(f"overlap: cold 1080p MNI render, passes' wall vs raycast + loading (pager threads) and upload ({len(res)} runs)",
-                " / ".join(parts) + " ms; page waits " + " / ".join(f"{r['total']['page_wait_ms']:.0f}" for r in res) + " ms",
+                " / ".join(parts) + " ms; page waits " + " / ".join(f"{r['total']['page_wait_ms']:.0f}" for r in res) +
+                " ms; process CPU over the passes " + " / ".join(cpu),
                 "wall ≤ the larger of raycast and loading", ok)]
 
 

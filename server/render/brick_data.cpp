@@ -39,46 +39,54 @@ std::array<float, 2> minmax_of(const void* p, size_t n) {
 // Value ranges of the CELL^3 cells of a slot's brick (S^3 voxels, GHOST ghosts per side),
 // quantised conservatively to 16 bits over [vmin, vmin + 65535 / vscale], over the local voxels
 // [first(c), last(c)] of each axis, into out[kCellRangeValues * cell + at] (qmin) and the next
-// (qmax). Separable: rows, then planes, then columns.
+// (qmax). Separable, and in the values' own type: planes first, then rows, then columns, so that
+// the two long passes run over whole contiguous planes and rows (vectorised: a loader spent a
+// third of its time here when the columns came first).
 template <typename T, typename First, typename Last>
 void cell_ranges_over(const void* p, int S, int cb, double vmin, double vscale, First first, Last last, uint16_t* out) {
   const T* v = static_cast<const T*>(p);
-  std::vector<float> rlo(size_t(S) * S * cb), rhi(rlo.size());  // [z][y][cx]
-  for (int z = 0; z < S; ++z)
-    for (int y = 0; y < S; ++y) {
-      const T* row = v + (size_t(z) * S + y) * S;
-      for (int c = 0; c < cb; ++c) {
-        T lo = row[first(c)], hi = lo;
-        for (int x = first(c) + 1; x <= last(c); ++x) lo = std::min(lo, row[x]), hi = std::max(hi, row[x]);
-        rlo[(size_t(z) * S + y) * cb + c] = float(lo);
-        rhi[(size_t(z) * S + y) * cb + c] = float(hi);
+  const size_t plane = size_t(S) * S;
+  auto fold = [](T* lo, T* hi, const T* src, size_t n) {
+    for (size_t q = 0; q < n; ++q) {
+      lo[q] = std::min(lo[q], src[q]);
+      hi[q] = std::max(hi[q], src[q]);
+    }
+  };
+  std::vector<T> zlo(size_t(cb) * plane), zhi(zlo.size());  // [cz][y][x]
+  for (int cz = 0; cz < cb; ++cz) {
+    T *lo = zlo.data() + cz * plane, *hi = zhi.data() + cz * plane;
+    std::copy_n(v + size_t(first(cz)) * plane, plane, lo);
+    std::copy_n(v + size_t(first(cz)) * plane, plane, hi);
+    for (int z = first(cz) + 1; z <= last(cz); ++z) fold(lo, hi, v + size_t(z) * plane, plane);
+  }
+  std::vector<T> ylo(size_t(cb) * cb * S), yhi(ylo.size());  // [cz][cy][x]
+  for (int cz = 0; cz < cb; ++cz)
+    for (int cy = 0; cy < cb; ++cy) {
+      T *lo = ylo.data() + (size_t(cz) * cb + cy) * S, *hi = yhi.data() + (size_t(cz) * cb + cy) * S;
+      std::copy_n(zlo.data() + cz * plane + size_t(first(cy)) * S, S, lo);
+      std::copy_n(zhi.data() + cz * plane + size_t(first(cy)) * S, S, hi);
+      for (int y = first(cy) + 1; y <= last(cy); ++y) {
+        const T* rlo = zlo.data() + cz * plane + size_t(y) * S;
+        const T* rhi = zhi.data() + cz * plane + size_t(y) * S;
+        for (int x = 0; x < S; ++x) {
+          lo[x] = std::min(lo[x], rlo[x]);
+          hi[x] = std::max(hi[x], rhi[x]);
+        }
       }
     }
-  std::vector<float> plo(size_t(S) * cb * cb), phi(plo.size());  // [z][cy][cx]
-  for (int z = 0; z < S; ++z)
-    for (int cy = 0; cy < cb; ++cy)
-      for (int cx = 0; cx < cb; ++cx) {
-        float lo = rlo[(size_t(z) * S + first(cy)) * cb + cx], hi = rhi[(size_t(z) * S + first(cy)) * cb + cx];
-        for (int y = first(cy) + 1; y <= last(cy); ++y) {
-          lo = std::min(lo, rlo[(size_t(z) * S + y) * cb + cx]);
-          hi = std::max(hi, rhi[(size_t(z) * S + y) * cb + cx]);
-        }
-        plo[(size_t(z) * cb + cy) * cb + cx] = lo;
-        phi[(size_t(z) * cb + cy) * cb + cx] = hi;
-      }
   for (int cz = 0; cz < cb; ++cz)
-    for (int cy = 0; cy < cb; ++cy)
+    for (int cy = 0; cy < cb; ++cy) {
+      const T* lo = ylo.data() + (size_t(cz) * cb + cy) * S;
+      const T* hi = yhi.data() + (size_t(cz) * cb + cy) * S;
       for (int cx = 0; cx < cb; ++cx) {
-        float lo = plo[(size_t(first(cz)) * cb + cy) * cb + cx], hi = phi[(size_t(first(cz)) * cb + cy) * cb + cx];
-        for (int z = first(cz) + 1; z <= last(cz); ++z) {
-          lo = std::min(lo, plo[(size_t(z) * cb + cy) * cb + cx]);
-          hi = std::max(hi, phi[(size_t(z) * cb + cy) * cb + cx]);
-        }
-        double qlo = std::floor((double(lo) - vmin) * vscale), qhi = std::ceil((double(hi) - vmin) * vscale);
+        T l = lo[first(cx)], h = hi[first(cx)];
+        for (int x = first(cx) + 1; x <= last(cx); ++x) l = std::min(l, lo[x]), h = std::max(h, hi[x]);
+        double qlo = std::floor((double(l) - vmin) * vscale), qhi = std::ceil((double(h) - vmin) * vscale);
         size_t c = (size_t(cz) * cb + cy) * cb + cx;
         out[kCellRangeValues * c] = uint16_t(std::clamp(qlo, 0.0, 65535.0));
         out[kCellRangeValues * c + 1] = uint16_t(std::clamp(qhi, 0.0, 65535.0));
       }
+    }
 }
 
 // Both ranges of cell_ranges (brick_data.h): with a voxel of slack, and what a sample reads.

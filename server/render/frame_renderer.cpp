@@ -1,5 +1,7 @@
 #include "render/frame_renderer.h"
 
+#include <sys/resource.h>
+
 #include <algorithm>
 
 #include "core/error.h"
@@ -22,6 +24,13 @@ PoolLayout parse_pool_layout(const std::string& s, const std::string& what) {
   throw UsageError(what + " '" + s + "': must be auto, buffer or atlas");
 }
 
+double process_cpu_ms() {
+  struct rusage ru {};
+  getrusage(RUSAGE_SELF, &ru);
+  auto ms = [](const timeval& t) { return double(t.tv_sec) * 1e3 + double(t.tv_usec) / 1e3; };
+  return ms(ru.ru_utime) + ms(ru.ru_stime);
+}
+
 nlohmann::json PassStats::to_json() const {
   return {
       {"raycast_ms", raycast_ms},
@@ -31,6 +40,7 @@ nlohmann::json PassStats::to_json() const {
       {"upload_ms", upload_ms},
       {"load_ms", load_ms},
       {"page_wait_ms", page_wait_ms},
+      {"cpu_ms", cpu_ms},
       {"classify_ms", classify_ms},
       {"bounds_ms", bounds_ms},
       {"total_ms", total_ms},
@@ -55,6 +65,7 @@ void PassStats::accumulate(const PassStats& o) {
   upload_ms += o.upload_ms;
   load_ms += o.load_ms;
   page_wait_ms += o.page_wait_ms;
+  cpu_ms += o.cpu_ms;
   classify_ms += o.classify_ms;
   bounds_ms += o.bounds_ms;
   total_ms += o.total_ms;

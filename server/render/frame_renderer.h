@@ -130,6 +130,9 @@ struct RendererConfig {
 
 enum class PassControl { Go, Stop, Yield };
 
+// The CPU time this process has used so far, all threads (RUSAGE_SELF), in ms.
+double process_cpu_ms();
+
 struct PassStats {
   double raycast_ms = 0, readback_ms = 0, io_ms = 0, decompress_ms = 0, upload_ms = 0,
          classify_ms = 0, bounds_ms = 0, total_ms = 0;  // bounds: the rays' tile ranges (ray_bounds.h)
@@ -137,6 +140,10 @@ struct PassStats {
   // and rebricking) since the last pass, summed over its threads, mostly hidden behind
   // raycasting; page_wait: how long the pass waited for bricks before it started.
   double load_ms = 0, page_wait_ms = 0;
+  // The process's CPU time over the pass, every thread's (the driver's, the loaders', other
+  // sessions'): on a CPU driver, where raycasting and loading share the cores, wall time can be
+  // no lower than this over the cores.
+  double cpu_ms = 0;
   uint64_t bricks_requested = 0, requests_dropped = 0, bricks_loaded = 0, bricks_evicted = 0;
   uint64_t working_set_bricks = 0, working_set_bytes = 0;
   uint64_t cache_hits = 0, cache_misses = 0;

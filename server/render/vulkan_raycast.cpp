@@ -9,6 +9,7 @@ namespace gridleap::vkr {
 
 bool VulkanRenderer::resume_pass(PassStats* stats) {
   auto t_total = Clock::now();
+  pass_cpu0_ = process_cpu_ms();
   PassStats ps;
   auto pool_lock = pool_->lock();
   RaycastPass::Job pp = pass_->resume(pool_->slots_lru());
@@ -41,6 +42,7 @@ bool VulkanRenderer::end_raycast(PassControl c, RaycastPass::Job pp, PassStats& 
   }
   if (c != PassControl::Go) {
     ps.total_ms = ms_since(t_total);
+    ps.cpu_ms = process_cpu_ms() - pass_cpu0_;
     if (stats) *stats = ps;
     return false;
   }

@@ -204,6 +204,7 @@ bool VulkanRenderer::pass(PassStats* stats) {
   if (!frame_started_) throw UsageError("pass() before begin_frame()");
   if (pass_->paused()) return resume_pass(stats);
   auto t_total = Clock::now();
+  pass_cpu0_ = process_cpu_ms();
   PassStats ps;
   // Waiting for bricks is outside the pool's lock: other renderers' passes go on meanwhile.
   auto t_wait = Clock::now();
@@ -285,6 +286,7 @@ bool VulkanRenderer::finish_pass(const RaycastPass::Job& pp, PassStats& ps, Cloc
     pending_mark_ = mark;
   }
   ps.total_ms = ms_since(t_total);
+  ps.cpu_ms = process_cpu_ms() - pass_cpu0_;
   if (stats) *stats = ps;
   return converged;
 }

@@ -174,6 +174,7 @@ class VulkanRenderer final : public FrameRenderer {
   std::unordered_map<uint32_t, size_t> request_rank_;  // brick -> its place in the last request
   int frame_pass_ = 0;             // passes of this frame begun so far (max_passes: the last is progressive)
   double last_raycast_ms_ = 0;
+  double pass_cpu0_ = 0;           // process_cpu_ms() when the pass in progress began
   std::function<PassControl()> control_;  // set_control: asked between the pieces of a pass
   CacheStats cache_seen_;          // the source's and the pager's figures at the last pass
   PagerStats pager_seen_;

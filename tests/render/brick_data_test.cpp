@@ -100,6 +100,28 @@ TEST(BrickData, CellRangesCoverEveryVoxelASampleInTheCellReads) {
 
 // A range is visible when some value in it reads a table entry with non-zero opacity, the
 // entry chosen as the shader does (nearest, with float rounding either way at a tie).
+// The integer types fold in their own type: the same ranges as the float path (checked against a
+// naive loop above) over the same values.
+TEST(BrickData, CellRangesOfIntegerTypesEqualThoseOfTheSameValuesAsFloats) {
+  const int b = 32, S = b + 2 * int(gpu::GHOST), cb = b / int(gpu::CELL);
+  const size_t n = size_t(S) * S * S, nq = kCellRangeValues * size_t(cb) * cb * cb;
+  std::mt19937 rng(11);
+  std::vector<uint8_t> u8(n);
+  std::vector<int16_t> i16(n);
+  std::vector<float> f8(n), f16(n);
+  for (size_t k = 0; k < n; ++k) {
+    u8[k] = uint8_t(rng() % 256), f8[k] = u8[k];
+    i16[k] = int16_t(int(rng() % 65536) - 32768), f16[k] = i16[k];
+  }
+  std::vector<uint16_t> a(nq), e(nq);
+  cell_ranges(DType::U8, u8.data(), S, cb, 0.0, 65535.0 / 255.0, a.data());
+  cell_ranges(DType::F32, f8.data(), S, cb, 0.0, 65535.0 / 255.0, e.data());
+  EXPECT_EQ(a, e);
+  cell_ranges(DType::I16, i16.data(), S, cb, -32768.0, 1.0, a.data());
+  cell_ranges(DType::F32, f16.data(), S, cb, -32768.0, 1.0, e.data());
+  EXPECT_EQ(a, e);
+}
+
 TEST(Classify, VisibleExactlyWhereTheBakedTableHasOpacity) {
   TransferFunction tf;
   tf.colors = {{0.0, 1, 1, 1}, {1.0, 1, 1, 1}};
