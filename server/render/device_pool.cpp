@@ -280,14 +280,16 @@ class StagingLease final : public BrickBytes {
 
 std::unique_ptr<BrickBytes> DevicePool::lease_staging(bool from_reserve) {
   std::optional<size_t> s = staging_free_->take(from_reserve);
-  if (!s) {
-    staging_free_->completed(ctx_->uploads_completed());
+  if (!s && from_reserve) {  // a render thread: it may ask the device (loaders never take its lock)
+    reclaim_staging();
     s = staging_free_->take(from_reserve);
   }
   if (!s) return nullptr;
   return std::make_unique<StagingLease>(shared_from_this(), staging_free_.get(),
                                         staging_.as<uint8_t>() + *s * dev_slot_bytes_, *s);
 }
+
+void DevicePool::reclaim_staging() { staging_free_->completed(ctx_->uploads_completed()); }
 
 void DevicePool::finish_uploads() {
   ctx_->wait_upload();

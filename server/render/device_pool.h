@@ -89,14 +89,19 @@ class DevicePool : public std::enable_shared_from_this<DevicePool> {
   uint32_t next_pass_mark();
 
   // A staging slot for a brick's bytes, held until upload() takes it or the result is
-  // destroyed; none when no slot is free (outside the reserve unless from_reserve). Thread-safe
-  // without lock(): the pager's threads load into it.
+  // destroyed; none when no slot is free (outside the reserve unless from_reserve, which render
+  // threads use: they may reclaim_staging() first). Thread-safe without lock(): the pager's
+  // threads load into it.
   std::unique_ptr<BrickBytes> lease_staging(bool from_reserve);
   size_t staging_slots() const { return staging_free_->slots(); }
   // Copies the leased staging slots to pool slots (pairs of lease, pool slot) without waiting:
   // passes submitted after it sample the new contents. The slots are free again once the
   // device has finished the copy (its fence), not by a wait on each submission.
   void upload(std::vector<std::pair<std::unique_ptr<BrickBytes>, uint32_t>> copies);
+  // Frees the staging slots of uploads that have completed, asking the device without waiting.
+  // Render threads only (it takes the queue's lock, which a submission holds while it waits):
+  // the loaders see the slots this frees.
+  void reclaim_staging();
   // Waits for the upload in flight, freeing its staging slots.
   void finish_uploads();
   ~DevicePool() { ctx_->wait_upload(); }

@@ -223,6 +223,7 @@ void VulkanRenderer::take_loaded(PassStats& ps) {
     return it == request_rank_.end() ? std::numeric_limits<size_t>::max() : it->second;
   };
   std::stable_sort(got.begin(), got.end(), [&](const LoadedBrick& a, const LoadedBrick& b) { return rank(a.index) < rank(b.index); });
+  pool_->reclaim_staging();  // for the loads to come
   apply_loaded(got, ps, false);
   account_loading(ps);
   if (!got.empty()) update_claims();
