@@ -13,8 +13,11 @@ namespace gridleap {
 
 using Clock = std::chrono::steady_clock;
 
-Pager::Pager(Load load, int threads, size_t max_ready, int niceness)
-    : load_(std::move(load)), max_ready_(std::max<size_t>(1, max_ready)), niceness_(std::clamp(niceness, 0, 19)) {
+Pager::Pager(Load load, int threads, size_t max_ready, int niceness, FetchAhead ahead)
+    : load_(std::move(load)),
+      ahead_(std::move(ahead)),
+      max_ready_(std::max<size_t>(1, max_ready)),
+      niceness_(std::clamp(niceness, 0, 19)) {
   GL_CHECK(load_);
   int n = threads > 0 ? threads : int(std::max(1u, std::thread::hardware_concurrency()));
   for (int i = 0; i < n; ++i) threads_.emplace_back([this] { work(); });
@@ -37,6 +40,8 @@ void Pager::request(const std::vector<uint32_t>& indices) {
     queue_.clear();
     for (uint32_t i : indices)
       if (pending_.insert(i).second) queue_.push_back(i);
+    if (ahead_ && queue_.size() > 1)
+      ahead_list_.assign(queue_.begin(), queue_.begin() + std::ptrdiff_t(std::min(queue_.size(), max_ready_)));
   }
   cv_work_.notify_all();
 }
@@ -45,6 +50,7 @@ void Pager::clear_queue() {
   std::lock_guard<std::mutex> lk(mu_);
   for (uint32_t i : queue_) pending_.erase(i);
   queue_.clear();
+  ahead_list_.clear();
   cv_done_.notify_all();
 }
 
@@ -59,6 +65,17 @@ void Pager::work() {
   for (;;) {
     cv_work_.wait(lk, [&] { return stop_ || (!queue_.empty() && ready_full_ + loading_ < max_ready_); });
     if (stop_) return;
+    if (!ahead_list_.empty()) {
+      std::vector<uint32_t> list = std::move(ahead_list_);
+      ahead_list_.clear();
+      lk.unlock();
+      try {
+        ahead_(list);
+      } catch (...) {  // a hint only: the loads that need it report the error
+      }
+      lk.lock();
+      continue;
+    }
     uint32_t index = queue_.front();
     queue_.pop_front();
     ++loading_;

@@ -53,9 +53,13 @@ class Pager {
   // Fills out.data, out.range and out.cells_q for brick `index`; may throw (the error reaches
   // the renderer through take()).
   using Load = std::function<void(uint32_t index, LoadedBrick& out)>;
+  // Told the first `max_ready` bricks of each new request list before they load, on one of the
+  // loaders while the others load: a remote source fetches what they need together. Its
+  // errors are ignored (the loads report them).
+  using FetchAhead = std::function<void(const std::vector<uint32_t>& indices)>;
 
   // niceness: how far below the render thread the loaders run (0..19; Linux, per thread).
-  Pager(Load load, int threads, size_t max_ready, int niceness = 0);
+  Pager(Load load, int threads, size_t max_ready, int niceness = 0, FetchAhead ahead = {});
   ~Pager();
   Pager(const Pager&) = delete;
   Pager& operator=(const Pager&) = delete;
@@ -83,6 +87,8 @@ class Pager {
   void work();
 
   Load load_;
+  FetchAhead ahead_;
+  std::vector<uint32_t> ahead_list_;  // for ahead_, not yet taken by a loader
   size_t max_ready_;
   int niceness_;
   mutable std::mutex mu_;

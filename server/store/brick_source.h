@@ -6,6 +6,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/volume.h"
@@ -50,6 +51,13 @@ class BrickSource {
 
   // Voxels of the half-open box [lo, hi) of a level, native dtype, x fastest, no ghosts.
   virtual void read_box(int level, const Dims3& lo, const Dims3& hi, void* out) = 0;
+
+  // Render bricks (level, brick) that are about to be read, most wanted first: a remote source
+  // fetches what they need together (neighbours coalesced, the rest in parallel) instead of one
+  // round trip per read. A hint: errors are left for the reads, which report them.
+  virtual void fetch_ahead(const std::vector<std::pair<int, Dims3>>& bricks, int b, int g) {
+    (void)bricks, (void)b, (void)g;
+  }
 
   virtual CacheStats cache_stats() const { return {}; }
 };

@@ -9,6 +9,8 @@
 #include <chrono>
 #include <cstring>
 #include <filesystem>
+#include <map>
+#include <set>
 
 #include "core/error.h"
 #include "store/chunk_cache.h"
@@ -350,6 +352,33 @@ void StoreSource::read_brick(int level, const Dims3& brick, int b, int g, void* 
         std::memcpy(row + size_t(r.i) * vs, held[s]->data() + src * vs, size_t(r.n) * vs);
       }
     }
+  }
+}
+
+void StoreSource::fetch_ahead(const std::vector<std::pair<int, Dims3>>& bricks, int b, int g) {
+  if (!store_.remote()) return;
+  std::map<int, std::set<std::array<int64_t, 3>>> want;  // level -> disk bricks, each once
+  for (const auto& [level, brick] : bricks) {
+    try {
+      check_render_brick(level, brick, b, g);
+    } catch (const UsageError&) {
+      continue;  // the read reports it
+    }
+    const Dims3& n = info_.levels[level].dims;
+    const int64_t B = info_.disk_brick, G = info_.ghost;
+    AxisMap m[3];
+    for (int a = 0; a < 3; ++a) {
+      int64_t home = std::min(brick[a] * b / B, brick_grid(n, B)[a] - 1);
+      m[a] = map_axis(brick[a] * b - g, b + 2 * g, n[a], B, G, home);
+    }
+    for (int64_t z : m[2].distinct)
+      for (int64_t y : m[1].distinct)
+        for (int64_t x : m[0].distinct) want[level].insert({x, y, z});
+  }
+  for (const auto& [level, set] : want) {
+    std::vector<Dims3> disk;
+    for (const auto& p : set) disk.push_back({p[0], p[1], p[2]});
+    prefetch(level, disk);
   }
 }
 

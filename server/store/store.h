@@ -70,6 +70,7 @@ class StoreSource : public BrickSource {
                                                    int g) override;
   void read_box(int level, const Dims3& lo, const Dims3& hi, void* out) override;
   CacheStats cache_stats() const override;
+  void fetch_ahead(const std::vector<std::pair<int, Dims3>>& bricks, int b, int g) override;
   const Store& store() const { return store_; }
 
  private:

@@ -9,6 +9,7 @@
 #include <mutex>
 #include <set>
 #include <stdexcept>
+#include <thread>
 
 namespace gridleap {
 namespace {
@@ -182,6 +183,44 @@ TEST(Pager, StopsWithBricksQueuedAndOneLoading) {
     while (!started) std::this_thread::sleep_for(1ms);
   }  // joins after the brick in flight, without loading the rest
   SUCCEED();
+}
+
+TEST(Pager, TellsEachNewListAheadOnceAndLoadsItWhateverThatDoes) {
+  std::mutex mu;
+  std::vector<std::vector<uint32_t>> told;
+  std::atomic<bool> fail{true};
+  Pager p([&](uint32_t i, LoadedBrick& b) { fill(i, b); }, 2, 3, 0, [&](const std::vector<uint32_t>& l) {
+    {
+      std::lock_guard<std::mutex> lk(mu);
+      told.push_back(l);
+    }
+    if (fail) throw std::runtime_error("a hint that failed");
+  });
+  p.request({4, 8, 15, 16, 23});
+  auto got = take_all(p, 5);
+  EXPECT_EQ(got.size(), 5u);  // its error reached no one
+  EXPECT_TRUE(p.wait_idle(1s));
+  {
+    std::lock_guard<std::mutex> lk(mu);
+    ASSERT_EQ(told.size(), 1u);
+    EXPECT_EQ(told[0], (std::vector<uint32_t>{4, 8, 15}));  // the first max_ready, in order
+  }
+  fail = false;
+  p.request({42});  // one brick: nothing to fetch together
+  take_all(p, 1);
+  p.request({7, 9});
+  take_all(p, 2);
+  // Told on a loader while the other may load both: it may come after them.
+  for (int k = 0; k < 200; ++k) {
+    {
+      std::lock_guard<std::mutex> lk(mu);
+      if (told.size() >= 2) break;
+    }
+    std::this_thread::sleep_for(5ms);
+  }
+  std::lock_guard<std::mutex> lk(mu);
+  ASSERT_EQ(told.size(), 2u);
+  EXPECT_EQ(told[1], (std::vector<uint32_t>{7, 9}));
 }
 
 }  // namespace

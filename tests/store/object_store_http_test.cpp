@@ -208,3 +208,35 @@ TEST(HttpFlaky, GivesUpAfterTheLastAttempt) {
   EXPECT_EQ(os->stats().retries, 3u);
   EXPECT_EQ(os->stats().errors, 1u);
 }
+
+TEST_F(HttpStore, FetchAheadBringsAListsDiskBricksInAFewRequests) {
+  StoreSource src(nginx->url("vol.glstore"), 64 << 20);
+  StoreSource local(store, 64 << 20);
+  const Store& st = src.store();
+  // Every render brick of 16 (2 ghosts) of level 0: each touches several disk bricks.
+  std::vector<std::pair<int, Dims3>> list;
+  Dims3 g = brick_grid(st.header().levels[0].dims, 16);
+  for (int64_t z = 0; z < g[2]; ++z)
+    for (int64_t y = 0; y < g[1]; ++y)
+      for (int64_t x = 0; x < g[0]; ++x) list.push_back({0, {x, y, z}});
+  size_t disk0 = 0;
+  for (auto& e : st.entries()) disk0 += e.level == 0;
+  ASSERT_GT(disk0, 2u);
+  uint64_t before = src.cache_stats().fetch_requests;
+  src.fetch_ahead(list, 16, 2);
+  uint64_t ahead = src.cache_stats().fetch_requests - before;
+  EXPECT_GE(ahead, 1u);
+  EXPECT_LT(ahead, disk0);  // coalesced, not one per disk brick
+  EXPECT_GE(src.cache_stats().misses, disk0);  // with the bricks stored between them
+  // The reads that follow fetch nothing more, and read what the local file holds.
+  std::vector<uint8_t> a(20 * 20 * 20), b(a.size());
+  for (auto& [level, bk] : list) {
+    src.read_brick(level, bk, 16, 2, a.data());
+    local.read_brick(level, bk, 16, 2, b.data());
+    ASSERT_EQ(a, b);
+  }
+  EXPECT_EQ(src.cache_stats().fetch_requests - before, ahead);
+  // Local files need no help: nothing is read ahead.
+  local.fetch_ahead(list, 16, 2);
+  EXPECT_EQ(local.cache_stats().misses, disk0);  // from the reads above, not more
+}
