@@ -623,6 +623,11 @@ def main():
         a.gridleap = os.path.abspath(a.gridleap)
         if not os.access(a.gridleap, os.X_OK):
             sys.exit(f"record.py: --gridleap: {a.gridleap} is not an executable")
+        # The benches run at nice 10 and the server's loaders 19 steps below its render thread:
+        # started niced already, the loaders hit the limit (19) and lose that offset, and the
+        # serve rows measure another server.
+        if names and os.nice(0) > 0:
+            sys.exit(f"record.py: running at nice {os.nice(0)}: start it at nice 0 (it nices the benches itself)")
         venv = os.path.join(ROOT, "build/venv-python/bin/python")
         a.python = a.python or (venv if os.path.exists(venv) else sys.executable)
         commits = dict(s.partition("=")[::2] for s in a.import_commit)
