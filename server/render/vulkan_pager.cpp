@@ -102,19 +102,21 @@ std::vector<uint32_t> VulkanRenderer::to_load(const std::vector<uint32_t>& indic
   return todo;
 }
 
+void VulkanRenderer::fetch_ahead(const std::vector<uint32_t>& indices) const {
+  std::vector<std::pair<int, Dims3>> bricks;
+  for (uint32_t i : indices) {
+    int L;
+    Dims3 bk;
+    if (layout_.decode(i, &L, &bk)) bricks.push_back({L, bk});
+  }
+  src_->fetch_ahead(bricks, b_, int(gpu::GHOST));
+}
+
 void VulkanRenderer::page_in(std::vector<uint32_t> indices, PassStats& ps, bool pin) {
   std::vector<uint32_t> todo = to_load(indices, ps, pin);
   std::vector<LoadedBrick> bricks(todo.size());
   auto t_read = Clock::now();
-  if (todo.size() > 1) {  // a remote source fetches them together
-    std::vector<std::pair<int, Dims3>> ahead;
-    for (uint32_t i : todo) {
-      int L;
-      Dims3 bk;
-      if (layout_.decode(i, &L, &bk)) ahead.push_back({L, bk});
-    }
-    src_->fetch_ahead(ahead, b_, int(gpu::GHOST));
-  }
+  if (todo.size() > 1) fetch_ahead(todo);
   workers_.parallel_for(todo.size(), [&](size_t j) { load_brick(todo[j], bricks[j], false); });
   ps.load_ms += ms_since(t_read);
   apply_loaded(bricks, ps, pin);

@@ -111,18 +111,9 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   // may wait to be taken (apply_loaded uploads them a staging buffer at a time).
   constexpr size_t kReadyStagings = 4;
   size_t max_ready = cfg_.page_ready_max > 0 ? cfg_.page_ready_max : kReadyStagings * pool_->staging_slots();
-  // A remote source is told each request list ahead, so it fetches its disk bricks together.
-  auto ahead = [this](const std::vector<uint32_t>& indices) {
-    std::vector<std::pair<int, Dims3>> bricks;
-    for (uint32_t i : indices) {
-      int L;
-      Dims3 bk;
-      if (layout_.decode(i, &L, &bk)) bricks.push_back({L, bk});
-    }
-    src_->fetch_ahead(bricks, b_, int(gpu::GHOST));
-  };
   pager_ = std::make_unique<Pager>([this](uint32_t i, LoadedBrick& out) { load_brick(i, out, true); }, workers_.size(),
-                                   max_ready, cfg_.pager_niceness, ahead);
+                                   max_ready, cfg_.pager_niceness,
+                                   [this](const std::vector<uint32_t>& indices) { fetch_ahead(indices); });
   pager_seen_ = pager_->stats();
   {
     auto lk = pool_->lock();

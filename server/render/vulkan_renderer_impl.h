@@ -89,6 +89,8 @@ class VulkanRenderer final : public FrameRenderer {
   std::vector<uint32_t> to_load(const std::vector<uint32_t>& indices, PassStats& ps, bool pin);
   // may_drop: a brick empty under the TF of the moment keeps only its range (loaded.h).
   void load_brick(uint32_t index, LoadedBrick& out, bool may_drop) const;
+  // Tells the source that these bricks load next (a remote one fetches them together).
+  void fetch_ahead(const std::vector<uint32_t>& indices) const;
   // Puts loaded bricks into the pool (through staging) and the page table, classified under the
   // current TF. Under the pool's lock.
   void apply_loaded(std::vector<LoadedBrick>& bricks, PassStats& ps, bool pin);
