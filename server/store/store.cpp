@@ -358,7 +358,12 @@ void StoreSource::read_brick(int level, const Dims3& brick, int b, int g, void* 
 void StoreSource::fetch_ahead(const std::vector<std::pair<int, Dims3>>& bricks, int b, int g) {
   if (!store_.remote()) return;
   std::map<int, std::set<std::array<int64_t, 3>>> want;  // level -> disk bricks, each once
+  // At most a quarter of the cache (most wanted first): more would evict what the list needs.
+  const uint64_t B = uint64_t(info_.disk_brick + 2 * info_.ghost);
+  const uint64_t disk_bytes = B * B * B * dtype_size(info_.dtype), budget = cache_.stats().capacity / 4;
+  uint64_t bytes = 0;
   for (const auto& [level, brick] : bricks) {
+    if (bytes >= budget) break;
     try {
       check_render_brick(level, brick, b, g);
     } catch (const UsageError&) {
@@ -373,7 +378,7 @@ void StoreSource::fetch_ahead(const std::vector<std::pair<int, Dims3>>& bricks, 
     }
     for (int64_t z : m[2].distinct)
       for (int64_t y : m[1].distinct)
-        for (int64_t x : m[0].distinct) want[level].insert({x, y, z});
+        for (int64_t x : m[0].distinct) bytes += want[level].insert({x, y, z}).second ? disk_bytes : 0;
   }
   for (const auto& [level, set] : want) {
     std::vector<Dims3> disk;

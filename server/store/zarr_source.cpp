@@ -11,6 +11,9 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
+#include <set>
+#include <unordered_map>
 
 #include "core/error.h"
 #include "store/chunk_cache.h"
@@ -128,6 +131,7 @@ ZarrSource::ZarrSource(const std::string& spec, uint64_t cache_bytes) : spec_(sp
   c_ = s.c;
   t_ = s.t;
   store_ = open_object_store(s.location);
+  if (is_remote_url(s.location)) fetchers_ = std::make_unique<ThreadPool>(8);
   ms_ = zarr::read_multiscale(*store_);
   // Chunks fetched from afar may be kept on local disk, keyed by the image's metadata; the
   // metadata itself was read fresh above.
@@ -370,17 +374,22 @@ std::shared_ptr<const std::vector<uint64_t>> ZarrSource::shard_index(const zarr:
   return idx;
 }
 
-std::optional<std::vector<uint8_t>> ZarrSource::fetch(const zarr::Array& a, const std::vector<int64_t>& idx) {
-  if (!a.sharding) return store_->get(a.chunk_key(idx));
+std::vector<int64_t> ZarrSource::shard_of(const zarr::Array& a, const std::vector<int64_t>& idx, size_t* inner) const {
   const auto& sh = *a.sharding;
   std::vector<int64_t> shard(idx.size());
-  size_t inner = 0;
+  *inner = 0;
   for (size_t i = 0; i < idx.size(); ++i) {
     int64_t per = a.chunks[i] / sh.inner[i];
     shard[i] = idx[i] / per;
-    inner = inner * size_t(per) + size_t(idx[i] % per);
+    *inner = *inner * size_t(per) + size_t(idx[i] % per);
   }
-  std::string key = a.chunk_key(shard);
+  return shard;
+}
+
+std::optional<std::vector<uint8_t>> ZarrSource::fetch(const zarr::Array& a, const std::vector<int64_t>& idx) {
+  if (!a.sharding) return store_->get(a.chunk_key(idx));
+  size_t inner = 0;
+  std::string key = a.chunk_key(shard_of(a, idx, &inner));
   auto index = shard_index(a, key);
   if (!index) return std::nullopt;
   uint64_t off = (*index)[2 * inner], len = (*index)[2 * inner + 1];
@@ -388,9 +397,8 @@ std::optional<std::vector<uint8_t>> ZarrSource::fetch(const zarr::Array& a, cons
   return store_->get_range(key, off, len);
 }
 
-std::vector<uint8_t> ZarrSource::decode(int level, const Dims3& pos) {
+std::vector<int64_t> ZarrSource::chunk_index(int level, const Dims3& pos) const {
   const auto& a = ms_.levels[level];
-  const Level& lv = lv_[level];
   const int ax = ms_.axis('x'), ay = ms_.axis('y'), az = ms_.axis('z'), ac = ms_.axis('c'), at = ms_.axis('t');
   const auto& cs = a.read_chunk_shape();
   std::vector<int64_t> idx(a.shape.size(), 0);
@@ -399,15 +407,28 @@ std::vector<uint8_t> ZarrSource::decode(int level, const Dims3& pos) {
   if (az >= 0) idx[az] = pos[2];
   if (ac >= 0) idx[ac] = c_ / cs[ac];
   if (at >= 0) idx[at] = t_ / cs[at];
+  return idx;
+}
+
+std::vector<uint8_t> ZarrSource::decode(int level, const Dims3& pos) {
+  uint64_t t0 = now_ns();
+  auto stored = fetch(ms_.levels[level], chunk_index(level, pos));
+  io_ns_ += now_ns() - t0;
+  return decode_stored(level, pos, std::move(stored));
+}
+
+std::vector<uint8_t> ZarrSource::decode_stored(int level, const Dims3& pos, std::optional<std::vector<uint8_t>> stored) {
+  const auto& a = ms_.levels[level];
+  const Level& lv = lv_[level];
+  const int ax = ms_.axis('x'), ay = ms_.axis('y'), az = ms_.axis('z'), ac = ms_.axis('c'), at = ms_.axis('t');
+  const auto& cs = a.read_chunk_shape();
+  std::vector<int64_t> idx = chunk_index(level, pos);
   std::string where = store_->url(a.chunk_key(idx));
   if (a.sharding) where += " (inner chunk " + dims_str(pos) + " of level " + std::to_string(level) + ")";
   const size_t vs = dtype_size(a.dtype);
   const size_t n = size_t(lv.chunk[0] * lv.chunk[1] * lv.chunk[2]);
   std::vector<uint8_t> out(n * vs);
-  uint64_t t0 = now_ns();
-  auto stored = fetch(a, idx);
   uint64_t t1 = now_ns();
-  io_ns_ += t1 - t0;
   if (!stored) {
     fill_value(out, a.dtype, a.fill);
   } else {
@@ -461,10 +482,108 @@ std::vector<uint8_t> ZarrSource::decode(int level, const Dims3& pos) {
   return out;
 }
 
-HostCache::Value ZarrSource::chunk(int level, const Dims3& pos) {
+size_t ZarrSource::cache_key(int level, const Dims3& pos) const {
   const Level& lv = lv_[level];
-  size_t key = lv.key_base + size_t((pos[2] * lv.grid[1] + pos[1]) * lv.grid[0] + pos[0]);
-  return cache_.get(key, [&] { return std::make_shared<const std::vector<uint8_t>>(decode(level, pos)); });
+  return lv.key_base + size_t((pos[2] * lv.grid[1] + pos[1]) * lv.grid[0] + pos[0]);
+}
+
+HostCache::Value ZarrSource::chunk(int level, const Dims3& pos) {
+  return cache_.get(cache_key(level, pos), [&] { return std::make_shared<const std::vector<uint8_t>>(decode(level, pos)); });
+}
+
+std::vector<HostCache::Value> ZarrSource::fetch_many(int level, const std::vector<Dims3>& pos) {
+  const auto& a = ms_.levels[level];
+  // Work items: a shard's chunks (one coalesced read of their ranges), or one plain chunk.
+  std::map<std::string, std::vector<std::pair<size_t, size_t>>> by_shard;  // key -> (chunk, inner)
+  std::vector<std::vector<size_t>> items;
+  for (size_t i = 0; i < pos.size(); ++i) {
+    if (!a.sharding) {
+      items.push_back({i});
+      continue;
+    }
+    size_t inner = 0;
+    by_shard[a.chunk_key(shard_of(a, chunk_index(level, pos[i]), &inner))].push_back({i, inner});
+  }
+  std::vector<std::string> shard_keys;
+  for (auto& [key, list] : by_shard) shard_keys.push_back(key);
+  const size_t n_items = a.sharding ? shard_keys.size() : items.size();
+  std::vector<HostCache::Value> out(pos.size());
+  fetchers_->parallel_for(n_items, [&](size_t w) {
+    std::vector<std::optional<std::vector<uint8_t>>> stored;
+    std::vector<size_t> which;
+    uint64_t t0 = now_ns();
+    if (!a.sharding) {
+      which = items[w];
+      stored.push_back(store_->get(a.chunk_key(chunk_index(level, pos[which[0]]))));
+    } else {
+      const std::string& key = shard_keys[w];
+      const auto& list = by_shard.at(key);
+      auto index = shard_index(a, key);
+      std::vector<ObjectStore::Range> ranges;
+      std::vector<size_t> at;  // of list, those with bytes
+      for (size_t k = 0; k < list.size(); ++k) {
+        which.push_back(list[k].first);
+        stored.emplace_back();
+        uint64_t off = index ? (*index)[2 * list[k].second] : ~uint64_t(0);
+        uint64_t len = index ? (*index)[2 * list[k].second + 1] : ~uint64_t(0);
+        if (off == ~uint64_t(0) && len == ~uint64_t(0)) continue;  // all fill value
+        ranges.push_back({off, len});
+        at.push_back(k);
+      }
+      auto got = ranges.empty() ? std::vector<std::vector<uint8_t>>{} : store_->get_ranges(key, ranges);
+      for (size_t r = 0; r < at.size(); ++r) stored[at[r]] = std::move(got[r]);
+    }
+    io_ns_ += now_ns() - t0;
+    for (size_t k = 0; k < which.size(); ++k)
+      out[which[k]] = std::make_shared<const std::vector<uint8_t>>(decode_stored(level, pos[which[k]], std::move(stored[k])));
+  });
+  return out;
+}
+
+void ZarrSource::fetch_ahead(const std::vector<std::pair<int, Dims3>>& bricks, int b, int g) {
+  if (!fetchers_ || b < 1 || g < 0) return;
+  // Most wanted first, each once, and at most a quarter of the cache: more would evict what
+  // the same list needs (and hold it all in memory until it is decoded).
+  std::map<int, std::vector<Dims3>> want;  // level -> chunks
+  std::set<std::pair<int, std::array<int64_t, 3>>> seen;
+  const uint64_t budget = cache_.stats().capacity / 4;
+  uint64_t bytes = 0;
+  for (const auto& [level, brick] : bricks) {
+    if (bytes >= budget) break;
+    if (level < 0 || level >= source_levels()) continue;  // built levels are in memory
+    const Dims3& n = info_.levels[level].dims;
+    const Level& lv = lv_[level];
+    Dims3 gr = brick_grid(n, b);
+    int64_t lo[3], hi[3];
+    bool inside = true;
+    for (int a = 0; a < 3; ++a) {
+      inside = inside && brick[a] >= 0 && brick[a] < gr[a];
+      lo[a] = std::clamp(brick[a] * b - g, int64_t(0), n[a] - 1) / lv.chunk[a];
+      hi[a] = std::clamp(brick[a] * b + b + g - 1, int64_t(0), n[a] - 1) / lv.chunk[a];
+    }
+    if (!inside) continue;  // the read reports it
+    const uint64_t chunk_bytes = uint64_t(lv.chunk[0] * lv.chunk[1] * lv.chunk[2]) * dtype_size(info_.dtype);
+    for (int64_t z = lo[2]; z <= hi[2]; ++z)
+      for (int64_t y = lo[1]; y <= hi[1]; ++y)
+        for (int64_t x = lo[0]; x <= hi[0]; ++x)
+          if (seen.insert({level, {x, y, z}}).second && !cache_.contains(cache_key(level, {x, y, z}))) {
+            want[level].push_back({x, y, z});
+            bytes += chunk_bytes;
+          }
+  }
+  for (const auto& [level, list] : want) {
+    std::unordered_map<uint64_t, Dims3> at;
+    std::vector<uint64_t> keys;
+    for (const Dims3& d : list) {
+      keys.push_back(cache_key(level, d));
+      at[keys.back()] = d;
+    }
+    cache_.load_many(keys, [&, level = level](const std::vector<uint64_t>& claimed) {
+      std::vector<Dims3> pos;
+      for (uint64_t k : claimed) pos.push_back(at.at(k));
+      return fetch_many(level, pos);
+    });
+  }
 }
 
 void ZarrSource::check_level(int level) const {

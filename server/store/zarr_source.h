@@ -13,6 +13,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "core/thread_pool.h"
 #include "store/brick_source.h"
 #include "store/host_cache.h"
 #include "store/object_store.h"
@@ -34,6 +35,9 @@ class ZarrSource : public BrickSource {
   std::optional<std::array<double, 2>> brick_range(int level, const Dims3& brick, int b, int g) override;
   void read_box(int level, const Dims3& lo, const Dims3& hi, void* out) override;
   CacheStats cache_stats() const override;
+  // Remote images: the chunks the bricks need and the cache lacks, fetched together (a shard's
+  // inner chunks by coalesced ranges, shards and plain chunks in parallel) and decoded.
+  void fetch_ahead(const std::vector<std::pair<int, Dims3>>& bricks, int b, int g) override;
 
   const zarr::Multiscale& multiscale() const { return ms_; }
   int source_levels() const { return int(ms_.levels.size()); }
@@ -53,9 +57,18 @@ class ZarrSource : public BrickSource {
     bool known = false;
   };
   HostCache::Value chunk(int level, const Dims3& pos);
+  // The array index of a chunk (its channel and time step chosen).
+  std::vector<int64_t> chunk_index(int level, const Dims3& pos) const;
+  size_t cache_key(int level, const Dims3& pos) const;
   std::vector<uint8_t> decode(int level, const Dims3& pos);
+  // A chunk from its stored bytes (none: all fill value), its range learnt.
+  std::vector<uint8_t> decode_stored(int level, const Dims3& pos, std::optional<std::vector<uint8_t>> stored);
   std::optional<std::vector<uint8_t>> fetch(const zarr::Array& a, const std::vector<int64_t>& idx);
   std::shared_ptr<const std::vector<uint64_t>> shard_index(const zarr::Array& a, const std::string& key);
+  // The shard holding chunk idx of a sharded array, and the chunk's place in its index.
+  std::vector<int64_t> shard_of(const zarr::Array& a, const std::vector<int64_t>& idx, size_t* inner) const;
+  // Chunks of one level fetched together and decoded, in the order given (fetch_ahead).
+  std::vector<HostCache::Value> fetch_many(int level, const std::vector<Dims3>& pos);
   void check_level(int level) const;
   // Voxels lo + [0, len) of a level, each coordinate clamped to the level.
   void gather(int level, const Dims3& lo, const Dims3& len, void* out);
@@ -66,6 +79,7 @@ class ZarrSource : public BrickSource {
   void save_ranges();
 
   std::string spec_;
+  bool remote_ = false;
   std::unique_ptr<ObjectStore> store_;
   zarr::Multiscale ms_;
   int64_t c_ = 0, t_ = 0;
@@ -78,6 +92,7 @@ class ZarrSource : public BrickSource {
   bool ranges_dirty_ = false;
   std::unordered_map<std::string, std::shared_ptr<const std::vector<uint64_t>>> shards_;
   std::atomic<uint64_t> io_ns_{0}, dec_ns_{0};
+  std::unique_ptr<ThreadPool> fetchers_;  // remote images: fetch_ahead's requests in parallel
 };
 
 // True when spec (without its "?c=&t=" selection) names an OME-Zarr image. For a URL, Error when

@@ -275,3 +275,32 @@ TEST(RemoteServerDown, MidReadRetriesThenFailsNamingTheChunk) {
   EXPECT_NE(err.find("after 4 attempts"), std::string::npos) << err;
   EXPECT_GE(src.cache_stats().fetch_retries, 3u);  // 3 for each request that failed
 }
+
+TEST_F(RemoteSources, FetchAheadBringsAnImagesChunksTogetherAndTheReadsFetchNoMore) {
+  for (const char* name : {"v2.ome.zarr", "v3s.ome.zarr"}) {
+    SCOPED_TRACE(name);
+    ZarrSource remote(nginx->url(name), 64 << 20), local(data->file(name), 64 << 20);
+    // Every render brick of 16 (2 ghosts) of level 0: each touches several chunks of 16.
+    std::vector<std::pair<int, Dims3>> list;
+    Dims3 g = brick_grid(remote.info().levels[0].dims, 16);
+    for (int64_t z = 0; z < g[2]; ++z)
+      for (int64_t y = 0; y < g[1]; ++y)
+        for (int64_t x = 0; x < g[0]; ++x) list.push_back({0, {x, y, z}});
+    uint64_t before = remote.cache_stats().fetch_requests;
+    remote.fetch_ahead(list, 16, 2);
+    CacheStats ahead = remote.cache_stats();
+    const uint64_t chunks = ahead.misses;
+    EXPECT_GT(chunks, 8u);
+    EXPECT_GE(ahead.fetch_requests - before, 1u);
+    // Sharded: a shard's chunks come in coalesced ranges, not one request each.
+    if (std::string(name) == "v3s.ome.zarr") EXPECT_LT(ahead.fetch_requests - before, chunks);
+    std::vector<uint8_t> a(20 * 20 * 20 * 4), b(a.size());
+    for (auto& [level, bk] : list) {
+      remote.read_brick(level, bk, 16, 2, a.data());
+      local.read_brick(level, bk, 16, 2, b.data());
+      ASSERT_EQ(a, b);
+    }
+    EXPECT_EQ(remote.cache_stats().fetch_requests, ahead.fetch_requests);  // every chunk was there
+    EXPECT_EQ(remote.cache_stats().misses, chunks);
+  }
+}
