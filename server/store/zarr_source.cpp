@@ -1,8 +1,11 @@
 #include "store/zarr_source.h"
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -508,7 +511,18 @@ std::vector<HostCache::Value> ZarrSource::fetch_many(int level, const std::vecto
   for (auto& [key, list] : by_shard) shard_keys.push_back(key);
   const size_t n_items = a.sharding ? shard_keys.size() : items.size();
   std::vector<HostCache::Value> out(pos.size());
+  // The fetchers decode at the caller's priority (a server's loaders run niced below its render
+  // thread): a thread is only ever niced further, which needs no privilege (Linux, per thread).
+  errno = 0;
+  const int caller_nice = getpriority(PRIO_PROCESS, id_t(syscall(SYS_gettid)));
+  const bool know_nice = errno == 0;
   fetchers_->parallel_for(n_items, [&](size_t w) {
+    if (know_nice) {
+      id_t tid = id_t(syscall(SYS_gettid));
+      errno = 0;
+      int now = getpriority(PRIO_PROCESS, tid);
+      if (errno == 0 && now < caller_nice) setpriority(PRIO_PROCESS, tid, caller_nice);
+    }
     std::vector<std::optional<std::vector<uint8_t>>> stored;
     std::vector<size_t> which;
     uint64_t t0 = now_ns();
