@@ -69,6 +69,12 @@ def bench(gridleap, source, a):
             "peak_rss_mb": j["peak_rss_mb"]}
 
 
+def folder_bytes(path):
+    if os.path.isfile(path):
+        return os.path.getsize(path)
+    return sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(path) for f in fs)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--gridleap", required=True)
@@ -77,9 +83,18 @@ def main():
     ap.add_argument("--engine", default="vulkan", choices=["vulkan", "reference"])
     ap.add_argument("--frames", type=int, default=3)
     ap.add_argument("--delay-ms", type=float, default=20)
+    ap.add_argument("--as-zarr", metavar="ARGS", default=None,
+                    help="serve the store exported to OME-Zarr with these `gridleap export` options instead")
     a = ap.parse_args()
     store = os.path.abspath(a.store)
     with tempfile.TemporaryDirectory(prefix="gridleap-http-cold-") as tmp:
+        if a.as_zarr is not None:
+            image = os.path.join(tmp, "img", os.path.splitext(os.path.basename(store))[0] + ".ome.zarr")
+            os.makedirs(os.path.dirname(image))
+            subprocess.run([a.gridleap, "export", store, "-o", image, *a.as_zarr.split()], check=True,
+                           stdout=subprocess.DEVNULL)
+            store = image
+        served_bytes = folder_bytes(store)
         nginx, nport = start_nginx(os.path.dirname(store), tmp)
         pport = free_port()
         proxy = subprocess.Popen([sys.executable, os.path.join(ROOT, "tests/store/flaky_http_server.py"),
@@ -95,7 +110,8 @@ def main():
             proxy.wait(10)
             nginx.wait(10)
     print(json.dumps({
-        "store": store, "store_bytes": os.path.getsize(store), "size": a.size, "engine": a.engine,
+        "store": a.store, "served": "OME-Zarr (" + a.as_zarr + ")" if a.as_zarr is not None else "the store",
+        "store_bytes": served_bytes, "size": a.size, "engine": a.engine,
         "delay_ms_per_request": a.delay_ms, "local": local, "http": remote,
         "cold_ratio": round(remote["first_converged_ms"] / local["first_converged_ms"], 3),
         "warm_ratio": round(remote["median_warm_frame_ms"] / max(local["median_warm_frame_ms"], 1e-9), 3),

@@ -73,6 +73,9 @@ BENCHES = {
     "overlap": ("quick", [["{G}", "render", MNI, "-o", "{TMP}/cold.png", "--size", "1920x1080", "--stats", "{OUT}"]] * 3),
     "http_cold": ("quick", [["{PY3}", "bench/http_cold.py", "--gridleap", "{G}", "--store", MNI, "--size", "1920x1080",
                              "--delay-ms", "20", "--frames", "6"]]),
+    "http_cold_zarr": ("quick", [["{PY3}", "bench/http_cold.py", "--gridleap", "{G}", "--store", MNI, "--size", "1920x1080",
+                                  "--delay-ms", "20", "--frames", "6",
+                                  "--as-zarr", "--zarr-version 3 --chunk 32 --shard 128"]]),
     "modes": ("quick", [MODE_BASE, MODE_BASE + ["--mode", "iso", "--iso", "80"], MODE_BASE + ["--mode", "mip"],
                         ["{G}", "bench", "render", "--source", MNI, "--size", "512x512", "--engine", "vulkan",
                          "--frames", "6", "--scenario", "rotation", "--step", "0.5", "--preview", "0", "--pool-mb", "64",
@@ -315,6 +318,16 @@ def rows_http_cold(res):
                 "cold ≤ 2×, warm no slower (≤ 1.1×), bytes ≤ 1.2× the chunks needed (all of them here)", ok)]
 
 
+def rows_http_cold_zarr(res):
+    j = res[0]
+    ok = j["cold_ratio"] <= 2 and j["warm_ratio"] <= 1.1
+    return [row("the same, the MNI T1 exported to OME-Zarr v3 (chunk 32, shard 128) and read over HTTP vs the local folder",
+                f"first converged frame {ms(j['http']['first_converged_ms'])} vs {ms(j['local']['first_converged_ms'])}: "
+                f"**{ratio(j['cold_ratio'])}**; warm frames {ratio(j['warm_ratio'])}; "
+                f"{j['http']['transport']['bytes'] / j['store_bytes']:.2f}× the image's bytes ({j['http']['transport']['requests']} requests)",
+                "cold ≤ 2×, warm no slower (≤ 1.1×)", ok)]
+
+
 def rows_modes(res):
     dvr, iso, mip, sl = (r["scenarios"][0]["summary"] for r in res)
     d = dvr["median_warm_frame_ms"]
@@ -344,8 +357,8 @@ def rows_zarr(res):
     return [row(f"OME-Zarr read in place over HTTP: {j['source']}, cold {j['frame']} frame",
                 f"{'converged' if j['all_converged'] else 'NOT converged'} in {j['passes']:.0f} passes, "
                 f"{j['first_converged_ms'] / 1000:.1f} s; {j['transport']['requests']} requests, "
-                f"{j['transport']['bytes'] / 1e6:.1f} MB; **peak RSS {j['peak_rss_mb']:.0f} MiB**; export "
-                f"{j['export']['seconds']:.0f} s{' (reused)' if j['export'].get('reused') else ''}",
+                f"{j['transport']['bytes'] / 1e6:.1f} MB; **peak RSS {j['peak_rss_mb']:.0f} MiB**; "
+                + (f"export {j['export']['seconds']:.0f} s" if "seconds" in j["export"] else "export reused from an earlier run"),
                 "converged, RSS < 2 GiB", j["all_converged"] and j["peak_rss_mb"] < 2048)]
 
 
@@ -353,7 +366,7 @@ ROWS = {"import_synthetic": rows_import_synthetic, "import_mni": rows_import_mni
         "paper_640": rows_paper,
         "serve_interaction": rows_serve_interaction, "serve_second_session": rows_serve_second,
         "serve_cold_neighbour": rows_serve_neighbour, "serve_memory": rows_serve_memory,
-        "serve_cold_first": rows_serve_cold_first, "overlap": rows_overlap, "http_cold": rows_http_cold,
+        "serve_cold_first": rows_serve_cold_first, "overlap": rows_overlap, "http_cold": rows_http_cold, "http_cold_zarr": rows_http_cold_zarr,
         "modes": rows_modes, "soak": rows_soak, "peers": rows_peers, "scale_8192": rows_scale(8192),
         "scale_8192_progressive": rows_scale(8192), "scale_1024": rows_scale(1024), "zarr_scale": rows_zarr}
 ROWS_WANT_RUNS = {"serve_memory", "scale_8192", "scale_8192_progressive", "scale_1024"}  # rows from the processes' figures (peak RSS), not only their JSON
