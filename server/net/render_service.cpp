@@ -24,10 +24,12 @@ constexpr auto kPagerPoll = std::chrono::milliseconds(3);
 // A pass pauses for another session's frame only when that frame has had this much less render
 // time: sessions with frames of like cost take turns by whole pieces, not every piece.
 constexpr double kOvertakeMs = 20.0;
-// A session ready this long without a pass goes first for one piece, however long its frame
-// has run: a session beside one that keeps the render thread busy still gets about a tenth of
-// it (a piece is a sixteenth of a pass or less), so it goes on paging and showing frames.
+// A session ready this long without a pass goes first for about kStarvedTurnMs, however long
+// its frame has run: a session beside one that keeps the render thread busy still gets about a
+// tenth of it, so it goes on paging and showing frames. (Other turns pause at the first
+// submission boundary, a few milliseconds, where another session deserves the thread.)
 constexpr auto kStarved = std::chrono::milliseconds(250);
+constexpr double kStarvedTurnMs = 25.0;
 }  // namespace
 
 // A stream session's render state: its slot, its renderer, the scene of the frame under way.
@@ -287,15 +289,19 @@ void RenderService::step(Stream& j) {
   PassStats ps;
   bool converged = false;
   auto t0 = Clock::now();
+  const bool starved = t0 - j.last_step >= kStarved;
   try {
     // A still frame's pass stops part-way once a newer update has come (the next round starts
-    // its frame), and pauses for another session's frame that has had less render time; a
-    // moving frame's passes are short and always finish, so motion is seen.
+    // its frame), and pauses for another session's frame that has had less render time (unless
+    // this is a starved session's turn); a moving frame's passes are short and always finish,
+    // so motion is seen.
     Stream* jp = &j;
     if (j.mode == Stream::Mode::Still)
-      j.renderer->set_control([this, jp, t0] {
+      j.renderer->set_control([this, jp, t0, starved] {
         if (jp->slot->state().gen != jp->cur.gen) return PassControl::Stop;
-        return overtaken(*jp, jp->frame_ms + ms_since(t0)) ? PassControl::Yield : PassControl::Go;
+        double ran = ms_since(t0);
+        if (starved && ran < kStarvedTurnMs) return PassControl::Go;
+        return overtaken(*jp, jp->frame_ms + ran) ? PassControl::Yield : PassControl::Go;
       });
     else
       j.renderer->set_control({});

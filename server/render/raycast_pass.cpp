@@ -4,23 +4,22 @@
 #include "render/raycast_pass.h"
 
 #include <algorithm>
+#include <chrono>
 
 #include "core/error.h"
 
 namespace gridleap::vkr {
 
 namespace {
-// With a control hook the marching part is cut in pieces, each its own submission: a pass that
-// a newer update made stale stops, and one that another session's frame should overtake
-// pauses, within a piece's time: at least 16 pieces, more where the last raycast took longer
-// than 16 x kPieceMs (a cold pass of a large source beside a session that interacts).
-constexpr uint32_t kPieces = 16, kMaxPieces = 128;
-constexpr double kPieceMs = 8;
+// With a control hook the marching part is cut in fine pieces (at most kFine, of at least
+// kMinGroups workgroups), and each submission takes as many consecutive ones as the rate of the
+// last submission says fit in kPieceMs: a pass that a newer update made stale stops, and one
+// that another session's frame should overtake pauses, within about that time however unevenly
+// its rays cost. (Cut in equal numbers of workgroups, the pieces of a cold pass beside a warm
+// session took 10 to 30 ms, which the warm session's next update waited for.)
+constexpr uint32_t kFine = 512, kMinGroups = 4;
+constexpr double kPieceMs = RaycastPass::kSubmissionMs;
 }  // namespace
-
-uint32_t RaycastPass::pieces_for(double last_raycast_ms) {
-  return std::clamp(uint32_t(std::max(0.0, last_raycast_ms) / kPieceMs), kPieces, kMaxPieces);
-}
 
 RaycastPass::RaycastPass(vk::Context& ctx, bool buffer_pool, uint32_t wg_x, uint32_t wg_y, uint32_t value_bytes,
                          uint32_t levels, uint32_t brick)
@@ -76,7 +75,7 @@ void RaycastPass::bind(const VkDescriptorBufferInfo (&bi)[BINDING_COUNT], VkDesc
   vkUpdateDescriptorSets(ctx_.device(), uint32_t(writes.size()), writes.data(), 0, nullptr);
 }
 
-std::vector<RaycastPass::Part> RaycastPass::parts(uint32_t flags, int rw, int rh, const FrameState& fs, uint32_t cut) {
+std::vector<RaycastPass::Part> RaycastPass::parts(uint32_t flags, int rw, int rh, const FrameState& fs, bool pieces) {
   bool fresh = (flags & gpu::FRAME_FRESH) != 0;
   // FRAME_FINAL_ONLY only saves work, so until its variant is compiled (in the background) the
   // pass runs the usual one, which the renderer compiled ahead: the first image never waits
@@ -104,7 +103,8 @@ std::vector<RaycastPass::Part> RaycastPass::parts(uint32_t flags, int rw, int rh
   } else if (fs.listed() > 0) {
     parts.push_back({pipe, 0, (fs.listed() + wg - 1) / wg});
   }
-  if (cut > 0 && !parts.empty() && parts[0].groups >= 2 * cut) {
+  uint32_t cut = pieces && !parts.empty() ? std::min(kFine, parts[0].groups / kMinGroups) : 0;
+  if (cut >= 2) {
     Part whole = parts[0];
     std::vector<Part> pieces;
     uint32_t per = (whole.groups + cut - 1) / cut;
@@ -124,8 +124,25 @@ void RaycastPass::record(VkCommandBuffer cb, const Part& part) const {
   vkCmdDispatch(cb, part.groups, part.gy > 0 ? part.gy : 1, 1);
 }
 
-PassControl RaycastPass::run(const std::vector<Part>& parts, size_t* next, FrameState& fs,
-                             const std::function<PassControl()>& control) {
+size_t RaycastPass::submission_size(const std::vector<Part>& parts, size_t k, double ms_per_group) {
+  GL_CHECK(k < parts.size());
+  const Part& first = parts[k];
+  size_t n = 1;
+  uint32_t groups = first.groups;
+  // The fine pieces that follow are the same pipeline's next workgroups: one dispatch.
+  while (k + n < parts.size() && ms_per_group > 0 && first.gy == 0) {
+    const Part& p = parts[k + n];
+    if (p.gy != 0 || p.pipe != first.pipe || p.base != first.base + groups ||
+        double(groups + p.groups) * ms_per_group > kPieceMs)
+      break;
+    groups += p.groups;
+    ++n;
+  }
+  return n;
+}
+
+PassControl RaycastPass::run(Job& job, FrameState& fs, const std::function<PassControl()>& control) {
+  const std::vector<Part>& parts = job.parts;
   auto begin_pass = [&](VkCommandBuffer cb) {
     fs.record_clear(cb);
     vk::memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
@@ -146,28 +163,35 @@ PassControl RaycastPass::run(const std::vector<Part>& parts, size_t* next, Frame
   if (!control) {
     ctx_.run_once([&](VkCommandBuffer cb) {
       begin_pass(cb);
-      for (size_t k = *next; k < parts.size(); ++k) record(cb, parts[k]);
+      for (size_t k = job.next; k < parts.size(); ++k) record(cb, parts[k]);
       end_pass(cb);
     });
-    *next = parts.size();
+    job.next = parts.size();
     return PassControl::Go;
   }
-  for (size_t ran = 0; *next < parts.size(); ++ran) {
-    // Asked between pieces only: each call runs at least one, so a paused pass always moves on.
+  for (size_t ran = 0; job.next < parts.size(); ++ran) {
+    // Asked between submissions only: each call runs at least one, so a paused pass always moves on.
     if (ran > 0) {
       PassControl c = control();
       if (c != PassControl::Go) return c;
     }
-    size_t k = *next;
+    const size_t k = job.next;
+    const size_t n = submission_size(parts, k, job.ms_per_group);
+    Part sub = parts[k];
+    for (size_t i = 1; i < n; ++i) sub.groups += parts[k + i].groups;
+    auto t0 = std::chrono::steady_clock::now();
     ctx_.run_once([&](VkCommandBuffer cb) {
       if (k == 0) begin_pass(cb);
       else  // the pieces share the pass's counters, hash table and ray list
         vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                            VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
-      record(cb, parts[k]);
-      if (k + 1 == parts.size()) end_pass(cb);
+      record(cb, sub);
+      if (k + n == parts.size()) end_pass(cb);
     });
-    *next = k + 1;
+    // Its time with the submission's own cost: the next one is sized to take kPieceMs whole.
+    double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    job.ms_per_group = std::max(ms, 1e-3) / double(std::max(sub.groups * std::max(sub.gy, 1u), 1u));
+    job.next = k + n;
   }
   return PassControl::Go;
 }

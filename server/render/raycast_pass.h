@@ -36,6 +36,7 @@ class RaycastPass {
     int rw = 0, rh = 0;
     bool preview = false;
     double raycast_ms = 0;  // of the pieces run so far
+    double ms_per_group = 0;  // the last submission's time per workgroup (0: none yet)
   };
 
   // The pipelines of workgroups wg_x x wg_y over the pool layout (buffer_pool: the texel buffer
@@ -50,16 +51,22 @@ class RaycastPass {
             VkBufferView pool_buffer, VkBufferView cells, VkBufferView pages);
 
   // The dispatches of a pass of these frame flags at rw x rh over fs's tile list or ray list;
-  // cut > 0: the marching part in that many pieces (a control hook is set; pieces_for).
-  std::vector<Part> parts(uint32_t flags, int rw, int rh, const FrameState& fs, uint32_t cut);
-  // How many pieces a pass whose last raycast took this long is cut into.
-  static uint32_t pieces_for(double last_raycast_ms);
+  // pieces: the marching part cut in fine pieces (a control hook is set), which run() submits a
+  // few milliseconds' worth at a time.
+  std::vector<Part> parts(uint32_t flags, int rw, int rh, const FrameState& fs, bool pieces);
+  // What a submission under a control hook aims to take: how long a pass makes another
+  // session's frame (or its own next update) wait.
+  static constexpr double kSubmissionMs = 4;
+  // How many of parts, from parts[k], one submission under a control hook takes: the fine
+  // pieces that continue parts[k]'s dispatch, as many as take at most a few milliseconds at
+  // ms_per_group (the last submission's rate; 0: none yet, only parts[k]). At least one.
+  static size_t submission_size(const std::vector<Part>& parts, size_t k, double ms_per_group);
   // One dispatch into cb.
   void record(VkCommandBuffer cb, const Part& part) const;
-  // Runs parts from *next (the first clears the pass's hash table and counters) until the last,
-  // or until control (when set) says Stop or Yield between two of them; moves *next on.
-  PassControl run(const std::vector<Part>& parts, size_t* next, FrameState& fs,
-                  const std::function<PassControl()>& control);
+  // Runs job's parts from job.next (the first clears the pass's hash table and counters) until
+  // the last, or until control (when set) says Stop or Yield between two submissions; moves
+  // job.next on.
+  PassControl run(Job& job, FrameState& fs, const std::function<PassControl()>& control);
 
   // A pass paused between its pieces: the next pass() goes on with it.
   bool paused() const { return paused_.has_value(); }

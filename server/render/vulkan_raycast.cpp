@@ -18,7 +18,7 @@ bool VulkanRenderer::resume_pass(PassStats* stats) {
   // the pool holds now. Every ray is in one piece.
   sync_pool();
   auto t_ray = Clock::now();
-  PassControl c = pass_->run(pp.parts, &pp.next, *fs_, control_);
+  PassControl c = pass_->run(pp, *fs_, control_);
   ps.raycast_ms = ms_since(t_ray);
   return end_raycast(c, std::move(pp), ps, t_total, stats);
 }

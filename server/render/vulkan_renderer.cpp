@@ -245,9 +245,9 @@ bool VulkanRenderer::pass(PassStats* stats) {
     ps.bounds_ms = ms_since(t_b);
   }
   write_uniforms(rw, rh);
-  RaycastPass::Job pp{pass_->parts(flags, rw, rh, *fs_, control_ ? RaycastPass::pieces_for(last_raycast_ms_) : 0), 0, flags, rw, rh, preview, 0};
+  RaycastPass::Job pp{pass_->parts(flags, rw, rh, *fs_, bool(control_)), 0, flags, rw, rh, preview};
   auto t_ray = Clock::now();
-  PassControl c = pass_->run(pp.parts, &pp.next, *fs_, control_);
+  PassControl c = pass_->run(pp, *fs_, control_);
   ps.raycast_ms = ms_since(t_ray);
   return end_raycast(c, std::move(pp), ps, t_total, stats);
 }
