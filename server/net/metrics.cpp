@@ -115,9 +115,12 @@ std::string Metrics::prometheus() const {
   gauge("gridleap_renderers", "live renderers (one per stream session, plus HTTP)", double(renderers.load()));
   gauge("gridleap_pool_working_set_bytes", "brick bytes the last pass of each renderer used, summed",
         double(working_set_bytes.load()));
-  gauge("gridleap_pool_capacity_bytes", "brick pool bytes of all renderers", double(pool_bytes.load()));
-  double occ = pool_bytes.load() ? double(working_set_bytes.load()) / double(pool_bytes.load()) : 0;
-  gauge("gridleap_pool_occupancy_ratio", "working set over pool capacity", occ);
+  gauge("gridleap_pool_capacity_bytes", "bytes of the device brick pools the renderers share, each pool once",
+        double(pool_bytes.load()));
+  gauge("gridleap_pool_resident_bytes", "bytes of those pools' slots that hold a brick",
+        double(pool_resident_bytes.load()));
+  double occ = pool_bytes.load() ? double(pool_resident_bytes.load()) / double(pool_bytes.load()) : 0;
+  gauge("gridleap_pool_occupancy_ratio", "pool slots holding a brick over all slots", occ);
   double h = double(cache_hits.load()), m = double(cache_misses.load());
   gauge("gridleap_cache_hit_ratio", "host brick cache hits over lookups, all datasets",
         h + m > 0 ? h / (h + m) : 0);

@@ -37,7 +37,8 @@ struct Metrics {
   std::atomic<uint64_t> bricks_loaded{0}, bricks_evicted{0};
   std::atomic<uint64_t> renders{0}, render_errors{0};
   std::atomic<int64_t> send_queue_bytes{0};  // bytes waiting in stream send queues
-  std::atomic<uint64_t> working_set_bytes{0}, pool_bytes{0}, renderers{0};  // set by render thread
+  // Set by the render thread; pool bytes count each device pool once, however many share it.
+  std::atomic<uint64_t> working_set_bytes{0}, pool_bytes{0}, pool_resident_bytes{0}, renderers{0};
   std::atomic<uint64_t> cache_hits{0}, cache_misses{0}, cache_bytes{0};     // set on scrape
   // Remote sources' transport, summed over the open datasets (set on scrape).
   std::atomic<uint64_t> fetch_requests{0}, fetch_bytes{0}, fetch_retries{0};

@@ -482,16 +482,33 @@ void RenderService::run_round(std::vector<Stream*>& fresh, std::vector<Stream*>&
         ++i;
     }
   }
+  // Renderers share the device's pools: each pool is counted once.
   uint64_t ws = 0, n = 0;
+  std::vector<FrameRenderer::PoolUse> pools;
+  auto count_pool = [&](const FrameRenderer& r) {
+    FrameRenderer::PoolUse u = r.pool_use();
+    if (u.id && std::none_of(pools.begin(), pools.end(), [&](const auto& p) { return p.id == u.id; }))
+      pools.push_back(u);
+  };
   for (auto& j : streams_)
     if (j->renderer) {
       ws += j->working_set_bytes;
       n++;
+      count_pool(*j->renderer);
     }
+  for (auto& [ds, r] : http_idle_) count_pool(*r);
+  for (auto& h : http_active_)
+    if (h->renderer) count_pool(*h->renderer);
   n += http_idle_.size() + http_active_.size();
+  uint64_t cap = 0, resident = 0;
+  for (const auto& p : pools) {
+    cap += p.capacity_bytes;
+    resident += p.resident_bytes;
+  }
   metrics_.working_set_bytes = ws;
   metrics_.renderers = n;
-  metrics_.pool_bytes = n * cfg_.pool_mb * (1ull << 20);
+  metrics_.pool_bytes = cap;
+  metrics_.pool_resident_bytes = resident;
 }
 
 // Draining: answer waiting renders, drop renderers on this thread.

@@ -208,6 +208,7 @@ uint32_t DevicePool::source_id(const std::shared_ptr<BrickSource>& src) {
           slots_.release(s);
           gen_[s] = next_gen_++;
         }
+      resident_.store(slots_.used(), std::memory_order_relaxed);
       sources_[i] = src;
       learned_[i].clear();
       return i;
@@ -228,6 +229,7 @@ uint32_t DevicePool::allocate(uint64_t key, uint64_t* evicted) {
   if (*evicted != BrickPool::kNoKey) where_.erase(*evicted);
   where_[key] = s;
   gen_[s] = next_gen_++;
+  resident_.store(slots_.used(), std::memory_order_relaxed);
   return s;
 }
 

@@ -11,6 +11,7 @@
 #include <vulkan/vulkan.h>
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -48,6 +49,8 @@ class DevicePool : public std::enable_shared_from_this<DevicePool> {
 
   bool texel_buffer() const { return buffer_; }
   uint32_t slots() const { return slots_.slots(); }
+  // Slots holding a brick, readable without lock() (metrics read it while passes run).
+  uint32_t resident() const { return resident_.load(std::memory_order_relaxed); }
   int slot_edge() const { return S_; }
   size_t slot_bytes() const { return dev_slot_bytes_; }     // on the device (4x data for records)
   size_t data_bytes() const { return data_slot_bytes_; }    // a brick's values
@@ -134,6 +137,7 @@ class DevicePool : public std::enable_shared_from_this<DevicePool> {
   uint32_t pass_mark_ = 0;
   std::vector<std::weak_ptr<BrickSource>> sources_;  // index: source id
   std::vector<std::unordered_map<uint32_t, std::array<float, 2>>> learned_;  // index: source id
+  std::atomic<uint32_t> resident_{0};  // slots_.used(), as of the last change
   uint32_t next_claimant_ = 1;
   std::unordered_map<uint64_t, uint32_t> claims_;                // key -> claimant
   std::unordered_map<uint32_t, std::vector<uint64_t>> claimed_;  // claimant -> its keys

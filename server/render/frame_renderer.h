@@ -192,6 +192,14 @@ class FrameRenderer {
   // The last pass's picture as 8-bit RGB over `background` (to_rgb8 of image()), without the
   // float copy where the renderer can read its output directly.
   virtual std::vector<uint8_t> rgb8(const float background[3]) const { return to_rgb8(image(), background); }
+  // The device brick pool this renderer samples, for a server's metrics: `id` is the same for
+  // renderers that share one pool (null: none), its bytes on the device, and the bytes of its
+  // slots that hold a brick. Safe while other threads' renderers use the pool.
+  struct PoolUse {
+    const void* id = nullptr;
+    uint64_t capacity_bytes = 0, resident_bytes = 0;
+  };
+  virtual PoolUse pool_use() const { return {}; }
 };
 
 std::unique_ptr<FrameRenderer> make_renderer(std::shared_ptr<BrickSource> src,

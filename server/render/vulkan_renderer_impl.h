@@ -74,6 +74,9 @@ class VulkanRenderer final : public FrameRenderer {
   const BrickSource& source() const override { return *src_; }
   void set_control(std::function<PassControl()> hook) override { control_ = std::move(hook); }
   std::vector<uint8_t> rgb8(const float background[3]) const override { return fs_->rgb8(background); }
+  PoolUse pool_use() const override {
+    return {pool_.get(), uint64_t(pool_->slots()) * pool_->slot_bytes(), uint64_t(pool_->resident()) * pool_->slot_bytes()};
+  }
   // A paused pass goes on at once; otherwise a pass now must have new bricks to show.
   bool refine_ready() const override { return pass_->paused() || !pager_ || pager_->ready() > 0 || pager_->idle(); }
 

@@ -160,6 +160,39 @@ TEST_F(ServerVulkanTest, ColdFrameStreamsItsPassesThenConverges) {
               mean_abs_diff(decode_rgb(frames[0]), ref), d_last);
 }
 
+namespace {
+// A gauge's value in Prometheus text, or -1 when it is missing.
+double gauge_value(const std::string& text, const std::string& name) {
+  size_t at = 0;
+  while ((at = text.find(name + " ", at)) != std::string::npos) {
+    if (at == 0 || text[at - 1] == '\n') return std::stod(text.substr(at + name.size() + 1));
+    at += name.size();
+  }
+  return -1;
+}
+}  // namespace
+
+// Sessions share the device's brick pool, and /metrics counts it once: two sessions on a
+// dataset report one pool's bytes (at most --pool-mb), with the slots their bricks fill.
+TEST_F(ServerVulkanTest, MetricsCountTheSharedPoolOnce) {
+  StreamClient a(port_), b(port_);
+  a.start("mandelbulb", 64, 64);
+  a.converged_frame(0);
+  b.start("mandelbulb", 48, 48);
+  b.converged_frame(0);
+  auto m = http_get(port_, "/metrics");
+  ASSERT_EQ(m.status, 200);
+  double cap = gauge_value(m.body, "gridleap_pool_capacity_bytes");
+  double resident = gauge_value(m.body, "gridleap_pool_resident_bytes");
+  double occ = gauge_value(m.body, "gridleap_pool_occupancy_ratio");
+  EXPECT_EQ(gauge_value(m.body, "gridleap_renderers"), 2.0);
+  EXPECT_GT(cap, 0.5 * double(vulkan_config().pool_mb << 20));
+  EXPECT_LE(cap, double(vulkan_config().pool_mb << 20)) << "one pool, not one a session";
+  EXPECT_GT(resident, 0.0);
+  EXPECT_LE(resident, cap);
+  EXPECT_NEAR(occ, resident / cap, 1e-9);
+}
+
 TEST_F(ServerVulkanTest, CameraChangeMidRefinementCancelsTheOldFrame) {
   StreamClient c(port_);
   c.start("mandelbulb", 128, 128);
