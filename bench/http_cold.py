@@ -5,7 +5,9 @@ nginx serves the store's folder on a loopback port; tests/store/flaky_http_serve
 it adds --delay-ms to every request (a slow link). Each source gets a fresh
 `gridleap bench render` process (an empty host cache: the first frame is cold, the others warm).
 Prints JSON: per source the first converged frame, the median warm frame, passes, transport
-requests/bytes/retries, and the store's size for comparison with the bytes fetched.
+requests/bytes/retries, and the store's size for comparison with the bytes fetched. With --reps N
+the two sources take turns N times: the ratios are the medians of each turn's ratios, and
+`local`/`http` are the turn whose cold ratio is that median (all turns under `reps`).
 
   python3 bench/http_cold.py --gridleap build/release/server/cli/gridleap \\
       --store data/stores/mni152_t1.glstore --size 1920x1080 --delay-ms 20
@@ -14,6 +16,7 @@ import argparse
 import json
 import os
 import socket
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -83,6 +86,7 @@ def main():
     ap.add_argument("--engine", default="vulkan", choices=["vulkan", "reference"])
     ap.add_argument("--frames", type=int, default=3)
     ap.add_argument("--delay-ms", type=float, default=20)
+    ap.add_argument("--reps", type=int, default=1, help="turns of the two sources (medians of their ratios)")
     ap.add_argument("--as-zarr", metavar="ARGS", default=None,
                     help="serve the store exported to OME-Zarr with these `gridleap export` options instead")
     a = ap.parse_args()
@@ -102,19 +106,27 @@ def main():
                                   "--delay-ms", str(a.delay_ms)])
         try:
             wait_port(pport, proxy)
-            local = bench(a.gridleap, store, a)
-            remote = bench(a.gridleap, f"http://127.0.0.1:{pport}/{os.path.basename(store)}", a)
+            reps = []
+            for _ in range(max(1, a.reps)):
+                local = bench(a.gridleap, store, a)
+                remote = bench(a.gridleap, f"http://127.0.0.1:{pport}/{os.path.basename(store)}", a)
+                reps.append({"local": local, "http": remote,
+                             "cold_ratio": round(remote["first_converged_ms"] / local["first_converged_ms"], 3),
+                             "warm_ratio": round(remote["median_warm_frame_ms"] /
+                                                 max(local["median_warm_frame_ms"], 1e-9), 3)})
         finally:
             proxy.terminate()
             nginx.terminate()
             proxy.wait(10)
             nginx.wait(10)
+    mid = sorted(reps, key=lambda r: r["cold_ratio"])[len(reps) // 2]
     print(json.dumps({
         "store": a.store, "served": "OME-Zarr (" + a.as_zarr + ")" if a.as_zarr is not None else "the store",
         "store_bytes": served_bytes, "size": a.size, "engine": a.engine,
-        "delay_ms_per_request": a.delay_ms, "local": local, "http": remote,
-        "cold_ratio": round(remote["first_converged_ms"] / local["first_converged_ms"], 3),
-        "warm_ratio": round(remote["median_warm_frame_ms"] / max(local["median_warm_frame_ms"], 1e-9), 3),
+        "delay_ms_per_request": a.delay_ms, "local": mid["local"], "http": mid["http"],
+        "cold_ratio": statistics.median(r["cold_ratio"] for r in reps),
+        "warm_ratio": statistics.median(r["warm_ratio"] for r in reps),
+        "reps": reps,
     }, indent=1))
 
 

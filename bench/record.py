@@ -72,9 +72,9 @@ BENCHES = {
                                     "--dataset", "mni152_t1", "--size", "1920x1080", "--reps", "3"]]),
     "overlap": ("quick", [["{G}", "render", MNI, "-o", "{TMP}/cold.png", "--size", "1920x1080", "--stats", "{OUT}"]] * 3),
     "http_cold": ("quick", [["{PY3}", "bench/http_cold.py", "--gridleap", "{G}", "--store", MNI, "--size", "1920x1080",
-                             "--delay-ms", "20", "--frames", "6"]]),
+                             "--delay-ms", "20", "--frames", "6", "--reps", "3"]]),
     "http_cold_zarr": ("quick", [["{PY3}", "bench/http_cold.py", "--gridleap", "{G}", "--store", MNI, "--size", "1920x1080",
-                                  "--delay-ms", "20", "--frames", "6",
+                                  "--delay-ms", "20", "--frames", "6", "--reps", "3",
                                   "--as-zarr", "--zarr-version 3 --chunk 32 --shard 128"]]),
     "modes": ("quick", [MODE_BASE, MODE_BASE + ["--mode", "iso", "--iso", "80"], MODE_BASE + ["--mode", "mip"],
                         ["{G}", "bench", "render", "--source", MNI, "--size", "512x512", "--engine", "vulkan",
@@ -304,6 +304,19 @@ def rows_overlap(res):
                 "wall ≤ the larger of raycast and loading", ok)]
 
 
+def reps_note(j):
+    n = len(j.get("reps", []))
+    return f", median of {n} turns" if n > 1 else ""
+
+
+def reps_runs(j):
+    r = j.get("reps", [])
+    if len(r) < 2:
+        return ""
+    return (" (turns: cold " + ", ".join(ratio(x["cold_ratio"]) for x in r) +
+            "; warm " + ", ".join(ratio(x["warm_ratio"]) for x in r) + ")")
+
+
 def rows_http_cold(res):
     j = res[0]
     by = j["http"]["transport"]["bytes"] / j["store_bytes"]
@@ -311,9 +324,9 @@ def rows_http_cold(res):
     # faster, since coalesced range reads brought neighbouring bricks in with the cold frame. The
     # frame needs every chunk of this small store, so the store's size is the chunks it needed.
     ok = j["cold_ratio"] <= 2 and by <= 1.2 and j["warm_ratio"] <= 1.1
-    return [row("cold render of the MNI T1 at 1080p over HTTP (20 ms added per request) vs the local file",
+    return [row("cold render of the MNI T1 at 1080p over HTTP (20 ms added per request) vs the local file" + reps_note(j),
                 f"first converged frame {ms(j['http']['first_converged_ms'])} vs {ms(j['local']['first_converged_ms'])}: "
-                f"**{ratio(j['cold_ratio'])}**; warm frames {ratio(j['warm_ratio'])}; bytes fetched {by:.2f}× the store "
+                f"**{ratio(j['cold_ratio'])}**; warm frames {ratio(j['warm_ratio'])}{reps_runs(j)}; bytes fetched {by:.2f}× the store "
                 f"({j['http']['transport']['requests']} requests)",
                 "cold ≤ 2×, warm no slower (≤ 1.1×), bytes ≤ 1.2× the chunks needed (all of them here)", ok)]
 
@@ -321,9 +334,9 @@ def rows_http_cold(res):
 def rows_http_cold_zarr(res):
     j = res[0]
     ok = j["cold_ratio"] <= 2 and j["warm_ratio"] <= 1.1
-    return [row("the same, the MNI T1 exported to OME-Zarr v3 (chunk 32, shard 128) and read over HTTP vs the local folder",
+    return [row("the same, the MNI T1 exported to OME-Zarr v3 (chunk 32, shard 128) and read over HTTP vs the local folder" + reps_note(j),
                 f"first converged frame {ms(j['http']['first_converged_ms'])} vs {ms(j['local']['first_converged_ms'])}: "
-                f"**{ratio(j['cold_ratio'])}**; warm frames {ratio(j['warm_ratio'])}; "
+                f"**{ratio(j['cold_ratio'])}**; warm frames {ratio(j['warm_ratio'])}{reps_runs(j)}; "
                 f"{j['http']['transport']['bytes'] / j['store_bytes']:.2f}× the image's bytes ({j['http']['transport']['requests']} requests)",
                 "cold ≤ 2×, warm no slower (≤ 1.1×)", ok)]
 
