@@ -184,6 +184,10 @@ HttpResponse HttpClient::perform(const HttpRequest& req) {
       GL_CHECK(req.range->length > 0);
       range = std::to_string(req.range->offset) + "-" + std::to_string(req.range->offset + req.range->length - 1);
       curl_easy_setopt(h, CURLOPT_RANGE, range.c_str());
+    } else if (req.suffix) {
+      GL_CHECK(*req.suffix > 0);
+      range = "-" + std::to_string(*req.suffix);
+      curl_easy_setopt(h, CURLOPT_RANGE, range.c_str());
     }
     curl_slist* hdrs = nullptr;
     if (req.headers)

@@ -21,6 +21,7 @@ struct HttpRequest {
   std::string url;             // what is sent
   std::string shown;           // what messages name: never a credential
   std::optional<ObjectStore::Range> range;
+  std::optional<uint64_t> suffix;  // instead of range: the last this many bytes (bytes=-n)
   bool follow_redirects = false;  // plain HTTP sources may redirect (e.g. to a presigned URL)
   // Extra header lines ("Name: value"), made anew for every attempt so that a signature can
   // carry the attempt's own time.

@@ -4,6 +4,7 @@
 // objects by key) read through this one interface, so every reader works on every transport.
 // Every method is thread-safe. Keys are '/'-separated paths relative to the root ("" is the
 // root object itself, e.g. a .glstore file named by the URL).
+#include <algorithm>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -41,6 +42,17 @@ class ObjectStore {
   }
   // Size in bytes; Error when the object does not exist.
   virtual uint64_t size(const std::string& key) = 0;
+  // The last min(n, size) bytes of an object and its size; throws as size() does. Remote stores
+  // ask for both in one request (a suffix Range), where size() and get_range() would take two
+  // round trips: a sharded Zarr array reads each shard's index so.
+  struct Tail {
+    std::vector<uint8_t> bytes;
+    uint64_t size = 0;
+  };
+  virtual Tail get_tail(const std::string& key, uint64_t n) {
+    uint64_t s = size(key), k = std::min(n, s);
+    return {get_range(key, s - k, k), s};
+  }
   // Where key is, for messages: never contains a credential.
   virtual std::string url(const std::string& key) const = 0;
   virtual TransportStats stats() const { return {}; }

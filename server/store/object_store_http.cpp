@@ -98,14 +98,37 @@ uint64_t RemoteObjectStore::size(const std::string& key) {
   HttpRequest req = request(key);
   req.range = Range{0, 1};
   HttpResponse r = http_.perform(req);
-  auto total = [&]() -> uint64_t {
-    auto slash = r.content_range.rfind('/');
-    if (slash == std::string::npos || r.content_range.substr(slash + 1) == "*")
-      throw Error(url(key) + ": the server did not say the object's size (Content-Range: " + r.content_range + ")");
-    return std::stoull(r.content_range.substr(slash + 1));
-  };
-  if (r.status == 206 || r.status == 416) return total();
+  if (r.status == 206 || r.status == 416) return content_size(key, r);
   if (r.status == 200) return r.body.size();
+  if (r.status == 404) throw Error(url(key) + ": not found (" + http_status_text(r.status) + ")");
+  fail(key, r);
+}
+
+uint64_t RemoteObjectStore::content_size(const std::string& key, const HttpResponse& r) const {
+  auto slash = r.content_range.rfind('/');
+  std::string total = slash == std::string::npos ? "*" : r.content_range.substr(slash + 1);
+  if (total.empty() || total == "*" || total.find_first_not_of("0123456789") != std::string::npos)
+    throw Error(url(key) + ": the server did not say the object's size (Content-Range: " + r.content_range + ")");
+  return std::stoull(total);
+}
+
+ObjectStore::Tail RemoteObjectStore::get_tail(const std::string& key, uint64_t n) {
+  if (n == 0) return {{}, size(key)};
+  HttpRequest req = request(key);
+  req.suffix = n;
+  HttpResponse r = http_.perform(req);
+  if (r.status == 206) {
+    uint64_t total = content_size(key, r);
+    if (r.body.size() != std::min(n, total))
+      throw Error(url(key) + ": truncated (" + std::to_string(r.body.size()) + " of its last " +
+                  std::to_string(std::min(n, total)) + " bytes)");
+    return {std::move(r.body), total};
+  }
+  if (r.status == 200) {  // a server that ignores Range sends the whole object
+    uint64_t total = r.body.size(), k = std::min(n, total);
+    return {std::vector<uint8_t>(r.body.end() - long(k), r.body.end()), total};
+  }
+  if (r.status == 416) return {{}, content_size(key, r)};  // an empty object has no last bytes
   if (r.status == 404) throw Error(url(key) + ": not found (" + http_status_text(r.status) + ")");
   fail(key, r);
 }

@@ -22,6 +22,7 @@ class RemoteObjectStore : public ObjectStore {
   std::vector<std::vector<uint8_t>> get_ranges(const std::string& key, const std::vector<Range>& ranges,
                                                uint64_t max_gap = kCoalesceGap) override;
   uint64_t size(const std::string& key) override;
+  Tail get_tail(const std::string& key, uint64_t n) override;
   TransportStats stats() const override { return http_.stats(); }
 
   // Coalesced requests stop growing at this many bytes.
@@ -34,6 +35,8 @@ class RemoteObjectStore : public ObjectStore {
   // The server's explanation of an error response, if it gives one ("" otherwise).
   virtual std::string explain(const HttpResponse&) const { return ""; }
   [[noreturn]] void fail(const std::string& key, const HttpResponse& r) const;
+  // The object's size from a ranged response's Content-Range ("bytes a-b/size").
+  uint64_t content_size(const std::string& key, const HttpResponse& r) const;
 
   HttpClient http_;
 };

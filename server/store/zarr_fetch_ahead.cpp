@@ -16,23 +16,33 @@
 
 namespace gridleap {
 
-std::vector<HostCache::Value> ZarrSource::fetch_many(int level, const std::vector<Dims3>& pos) {
-  const auto& a = ms_.levels[level];
-  // Work items: a shard's chunks (one coalesced read of their ranges), or one plain chunk.
-  std::map<std::string, std::vector<std::pair<size_t, size_t>>> by_shard;  // key -> (chunk, inner)
+std::vector<HostCache::Value> ZarrSource::fetch_many(const std::vector<std::pair<int, Dims3>>& chunks) {
+  // Work items, of every level at once: a shard's chunks (one coalesced read of their ranges),
+  // or one plain chunk. Shard keys carry their level's path.
+  struct Shard {
+    int level;
+    std::vector<std::pair<size_t, size_t>> list;  // (chunk, inner chunk)
+  };
+  std::map<std::string, Shard> by_shard;
   std::vector<std::vector<size_t>> items;
-  for (size_t i = 0; i < pos.size(); ++i) {
+  for (size_t i = 0; i < chunks.size(); ++i) {
+    const auto& [level, p] = chunks[i];
+    const auto& a = ms_.levels[level];
     if (!a.sharding) {
       items.push_back({i});
       continue;
     }
     size_t inner = 0;
-    by_shard[a.chunk_key(shard_of(a, chunk_index(level, pos[i]), &inner))].push_back({i, inner});
+    auto& sh = by_shard[a.chunk_key(shard_of(a, chunk_index(level, p), &inner))];
+    sh.level = level;
+    sh.list.push_back({i, inner});
   }
   std::vector<std::string> shard_keys;
-  for (auto& [key, list] : by_shard) shard_keys.push_back(key);
-  const size_t n_items = a.sharding ? shard_keys.size() : items.size();
-  std::vector<HostCache::Value> out(pos.size());
+  for (auto& [key, shard] : by_shard) shard_keys.push_back(key);
+  for (size_t w = 0; w < shard_keys.size(); ++w) items.push_back({});  // after the plain chunks
+  const size_t n_plain = items.size() - shard_keys.size();
+  const size_t n_items = items.size();
+  std::vector<HostCache::Value> out(chunks.size());
   // The fetchers decode at the caller's priority (a server's loaders run niced below its render
   // thread): a thread is only ever niced further, which needs no privilege (Linux, per thread).
   errno = 0;
@@ -48,13 +58,15 @@ std::vector<HostCache::Value> ZarrSource::fetch_many(int level, const std::vecto
     std::vector<std::optional<std::vector<uint8_t>>> stored;
     std::vector<size_t> which;
     auto t0 = std::chrono::steady_clock::now();
-    if (!a.sharding) {
+    if (w < n_plain) {
       which = items[w];
-      stored.push_back(store_->get(a.chunk_key(chunk_index(level, pos[which[0]]))));
+      const auto& [level, p] = chunks[which[0]];
+      stored.push_back(store_->get(ms_.levels[level].chunk_key(chunk_index(level, p))));
     } else {
-      const std::string& key = shard_keys[w];
-      const auto& list = by_shard.at(key);
-      auto index = shard_index(a, key);
+      const std::string& key = shard_keys[w - n_plain];
+      const Shard& shard = by_shard.at(key);
+      const auto& list = shard.list;
+      auto index = shard_index(ms_.levels[shard.level], key);
       std::vector<ObjectStore::Range> ranges;
       std::vector<size_t> at;  // of list, those with bytes
       for (size_t k = 0; k < list.size(); ++k) {
@@ -70,8 +82,10 @@ std::vector<HostCache::Value> ZarrSource::fetch_many(int level, const std::vecto
       for (size_t r = 0; r < at.size(); ++r) stored[at[r]] = std::move(got[r]);
     }
     io_ns_ += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
-    for (size_t k = 0; k < which.size(); ++k)
-      out[which[k]] = std::make_shared<const std::vector<uint8_t>>(decode_stored(level, pos[which[k]], std::move(stored[k])));
+    for (size_t k = 0; k < which.size(); ++k) {
+      const auto& [level, p] = chunks[which[k]];
+      out[which[k]] = std::make_shared<const std::vector<uint8_t>>(decode_stored(level, p, std::move(stored[k])));
+    }
   });
   return out;
 }
@@ -107,19 +121,20 @@ void ZarrSource::fetch_ahead(const std::vector<std::pair<int, Dims3>>& bricks, i
             bytes += chunk_bytes;
           }
   }
-  for (const auto& [level, list] : want) {
-    std::unordered_map<uint64_t, Dims3> at;
-    std::vector<uint64_t> keys;
+  // One round for every level's chunks: the shards of several levels are fetched together.
+  std::unordered_map<uint64_t, std::pair<int, Dims3>> at;
+  std::vector<uint64_t> keys;
+  for (const auto& [level, list] : want)
     for (const Dims3& d : list) {
       keys.push_back(cache_key(level, d));
-      at[keys.back()] = d;
+      at[keys.back()] = {level, d};
     }
-    cache_.load_many(keys, [&, level = level](const std::vector<uint64_t>& claimed) {
-      std::vector<Dims3> pos;
-      for (uint64_t k : claimed) pos.push_back(at.at(k));
-      return fetch_many(level, pos);
-    });
-  }
+  if (keys.empty()) return;
+  cache_.load_many(keys, [&](const std::vector<uint64_t>& claimed) {
+    std::vector<std::pair<int, Dims3>> chunks;
+    for (uint64_t k : claimed) chunks.push_back(at.at(k));
+    return fetch_many(chunks);
+  });
 }
 
 }  // namespace gridleap

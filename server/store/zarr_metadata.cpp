@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <future>
 #include <limits>
 
 #include "core/error.h"
@@ -332,10 +333,18 @@ Multiscale read_multiscale(ObjectStore& store) {
   const json& ds = need(w, img, "datasets");
   if (!ds.is_array() || ds.empty()) w.fail("multiscales[0].datasets", "expected a non-empty list");
   for (size_t L = 0; L < ds.size(); ++L) {
+    const json& d = ds[L];
+    if (!d.is_object() || !d.contains("path") || !d["path"].is_string())
+      w.fail("multiscales[0].datasets[" + std::to_string(L) + "].path", "missing");
+  }
+  // Every level's metadata at once (a round trip each from a remote store), checked in order.
+  std::vector<std::future<Array>> arrays;
+  for (const json& d : ds)
+    arrays.push_back(std::async(std::launch::async, [&store, p = d["path"].get<std::string>()] { return read_array(store, p); }));
+  for (size_t L = 0; L < ds.size(); ++L) {
     std::string f = "multiscales[0].datasets[" + std::to_string(L) + "]";
     const json& d = ds[L];
-    if (!d.is_object() || !d.contains("path") || !d["path"].is_string()) w.fail(f + ".path", "missing");
-    Array a = read_array(store, d["path"].get<std::string>());
+    Array a = arrays[L].get();
     if (a.shape.size() != nd)
       throw Error(store.url(a.meta_key) + ": field 'shape': has " + std::to_string(a.shape.size()) +
                   " axes, the multiscale's axes are " + std::to_string(nd));

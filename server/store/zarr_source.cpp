@@ -283,8 +283,15 @@ std::shared_ptr<const std::vector<uint64_t>> ZarrSource::shard_index(const zarr:
   const size_t ib = zarr::shard_index_bytes(sh, n);
   std::shared_ptr<const std::vector<uint64_t>> idx;
   std::optional<uint64_t> size;
+  ObjectStore::Tail tail;
   try {
-    size = store_->size(key);
+    // An index at the end comes with the shard's size in one request.
+    if (sh.index_at_end) {
+      tail = store_->get_tail(key, ib);
+      size = tail.size;
+    } else {
+      size = store_->size(key);
+    }
   } catch (const Error&) {
     // Missing, or failing: get() tells which (a missing shard is all fill value).
     if (store_->get(key)) throw;
@@ -293,7 +300,7 @@ std::shared_ptr<const std::vector<uint64_t>> ZarrSource::shard_index(const zarr:
     if (*size < ib)
       throw Error(store_->url(key) + ": truncated shard (" + std::to_string(*size) + " bytes, its index alone has " +
                   std::to_string(ib) + ")");
-    auto raw = store_->get_range(key, sh.index_at_end ? *size - ib : 0, ib);
+    auto raw = sh.index_at_end ? std::move(tail.bytes) : store_->get_range(key, 0, ib);
     auto pairs = zarr::decode_shard_index(sh, std::move(raw), n, store_->url(key));
     for (size_t i = 0; i < n; ++i) {
       uint64_t off = pairs[2 * i], len = pairs[2 * i + 1];

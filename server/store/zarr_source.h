@@ -68,7 +68,7 @@ class ZarrSource : public BrickSource {
   // The shard holding chunk idx of a sharded array, and the chunk's place in its index.
   std::vector<int64_t> shard_of(const zarr::Array& a, const std::vector<int64_t>& idx, size_t* inner) const;
   // Chunks of one level fetched together and decoded, in the order given (fetch_ahead).
-  std::vector<HostCache::Value> fetch_many(int level, const std::vector<Dims3>& pos);
+  std::vector<HostCache::Value> fetch_many(const std::vector<std::pair<int, Dims3>>& chunks);
   void check_level(int level) const;
   // Voxels lo + [0, len) of a level, each coordinate clamped to the level.
   void gather(int level, const Dims3& lo, const Dims3& len, void* out);

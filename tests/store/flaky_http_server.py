@@ -79,7 +79,12 @@ def main():
 
         do_HEAD = do_GET
 
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", a.port), Handler)
+    class Server(http.server.ThreadingHTTPServer):
+        # The default listen backlog of 5 drops the connections a client opens at once beyond
+        # it, whose SYN is then resent a second later: parallel range requests stalled so.
+        request_queue_size = 128
+
+    server = Server(("127.0.0.1", a.port), Handler)
     server.daemon_threads = True
     server.serve_forever()
 

@@ -68,6 +68,17 @@ TEST_F(HttpStore, BytesRangesAndCoalescing) {
   // Past the end: an error naming the URL, not a short buffer.
   std::string err = error_of([&] { os->get_range("vol.glstore", want.size() - 2, 10); });
   EXPECT_EQ(err.rfind(nginx->url("vol.glstore") + ": truncated", 0), 0u) << err;
+  // The last bytes and the size in one request (a suffix Range); more than there is: all of it.
+  before = os->stats().requests;
+  auto tail = os->get_tail("vol.glstore", 33);
+  EXPECT_EQ(os->stats().requests - before, 1u);
+  EXPECT_EQ(tail.size, want.size());
+  EXPECT_EQ(tail.bytes, std::vector<uint8_t>(want.end() - 33, want.end()));
+  auto all = os->get_tail("vol.glstore", want.size() + 100);
+  EXPECT_EQ(all.size, want.size());
+  EXPECT_EQ(all.bytes, want);
+  err = error_of([&] { os->get_tail("missing.glstore", 8); });
+  EXPECT_EQ(err.rfind(nginx->url("missing.glstore") + ": not found", 0), 0u) << err;
 }
 
 TEST_F(HttpStore, InfoExtractAndRenderEqualTheLocalFile) {

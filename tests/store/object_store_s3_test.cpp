@@ -81,6 +81,9 @@ TEST_F(S3Store, BytesEqualTheLocalFile) {
   EXPECT_FALSE(os->get("missing.glstore"));
   auto part = os->get_range("vol.glstore", 1000, 333);
   EXPECT_EQ(std::string(part.begin(), part.end()), want.substr(1000, 333));
+  auto tail = os->get_tail("vol.glstore", 77);  // a suffix Range, signed as any other GET
+  EXPECT_EQ(tail.size, want.size());
+  EXPECT_EQ(std::string(tail.bytes.begin(), tail.bytes.end()), want.substr(want.size() - 77));
   EXPECT_EQ(os->stats().retries, 0u);
 }
 

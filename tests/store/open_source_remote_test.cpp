@@ -293,7 +293,9 @@ TEST_F(RemoteSources, FetchAheadBringsAnImagesChunksTogetherAndTheReadsFetchNoMo
     EXPECT_GT(chunks, 8u);
     EXPECT_GE(ahead.fetch_requests - before, 1u);
     // Sharded: a shard's chunks come in coalesced ranges, not one request each.
-    if (std::string(name) == "v3s.ome.zarr") EXPECT_LT(ahead.fetch_requests - before, chunks);
+    if (std::string(name) == "v3s.ome.zarr") {
+      EXPECT_LT(ahead.fetch_requests - before, chunks);
+    }
     std::vector<uint8_t> a(20 * 20 * 20 * 4), b(a.size());
     for (auto& [level, bk] : list) {
       remote.read_brick(level, bk, 16, 2, a.data());
