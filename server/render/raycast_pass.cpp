@@ -106,12 +106,12 @@ std::vector<RaycastPass::Part> RaycastPass::parts(uint32_t flags, int rw, int rh
   uint32_t cut = pieces && !parts.empty() ? std::min(kFine, parts[0].groups / kMinGroups) : 0;
   if (cut >= 2) {
     Part whole = parts[0];
-    std::vector<Part> pieces;
+    std::vector<Part> fine;
     uint32_t per = (whole.groups + cut - 1) / cut;
     for (uint32_t b = 0; b < whole.groups; b += per)
-      pieces.push_back({whole.pipe, whole.base + b, std::min(per, whole.groups - b)});
-    pieces.insert(pieces.end(), parts.begin() + 1, parts.end());
-    parts.swap(pieces);
+      fine.push_back({whole.pipe, whole.base + b, std::min(per, whole.groups - b)});
+    fine.insert(fine.end(), parts.begin() + 1, parts.end());
+    parts.swap(fine);
   }
   return parts;
 }

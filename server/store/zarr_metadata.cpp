@@ -337,14 +337,19 @@ Multiscale read_multiscale(ObjectStore& store) {
     if (!d.is_object() || !d.contains("path") || !d["path"].is_string())
       w.fail("multiscales[0].datasets[" + std::to_string(L) + "].path", "missing");
   }
-  // Every level's metadata at once (a round trip each from a remote store), checked in order.
-  std::vector<std::future<Array>> arrays;
-  for (const json& d : ds)
-    arrays.push_back(std::async(std::launch::async, [&store, p = d["path"].get<std::string>()] { return read_array(store, p); }));
+  // The levels' metadata 8 at a time (a round trip each from a remote store), checked in order.
+  constexpr size_t kAtOnce = 8;
+  std::vector<std::future<Array>> arrays(ds.size());
+  auto launch = [&](size_t L) {
+    if (L < ds.size())
+      arrays[L] = std::async(std::launch::async, [&store, p = ds[L]["path"].get<std::string>()] { return read_array(store, p); });
+  };
+  for (size_t L = 0; L < kAtOnce; ++L) launch(L);
   for (size_t L = 0; L < ds.size(); ++L) {
     std::string f = "multiscales[0].datasets[" + std::to_string(L) + "]";
     const json& d = ds[L];
     Array a = arrays[L].get();
+    launch(L + kAtOnce);
     if (a.shape.size() != nd)
       throw Error(store.url(a.meta_key) + ": field 'shape': has " + std::to_string(a.shape.size()) +
                   " axes, the multiscale's axes are " + std::to_string(nd));
