@@ -76,7 +76,9 @@ BENCHES = {
     "http_cold_zarr": ("quick", [["{PY3}", "bench/http_cold.py", "--gridleap", "{G}", "--store", MNI, "--size", "1920x1080",
                                   "--delay-ms", "20", "--frames", "11", "--reps", "3",
                                   "--as-zarr", "--zarr-version 3 --chunk 32 --shard 128"]]),
-    "modes": ("quick", [MODE_BASE, MODE_BASE + ["--mode", "iso", "--iso", "80"], MODE_BASE + ["--mode", "mip"],
+    # Five turns of DVR, iso and MIP: the ratios are the medians of each turn's (single runs of one
+    # binary here range over ±30 %).
+    "modes": ("quick", [MODE_BASE, MODE_BASE + ["--mode", "iso", "--iso", "80"], MODE_BASE + ["--mode", "mip"]] * 5 + [
                         ["{G}", "bench", "render", "--source", MNI, "--size", "512x512", "--engine", "vulkan",
                          "--frames", "6", "--scenario", "rotation", "--step", "0.5", "--preview", "0", "--pool-mb", "64",
                          "--modes-json", '{"slice": {"origin": [0, 0, 0.02], "right": [1, 0, 0], "up": [0, 1, 0], "width": 1.0}}']]),
@@ -342,14 +344,23 @@ def rows_http_cold_zarr(res):
 
 
 def rows_modes(res):
-    dvr, iso, mip, sl = (r["scenarios"][0]["summary"] for r in res)
-    d = dvr["median_warm_frame_ms"]
+    summ = [r["scenarios"][0]["summary"] for r in res]
+    sl = summ[-1]
+    turns = [summ[i:i + 3] for i in range(0, len(summ) - 1, 3)]  # (dvr, iso, mip) each
+    warm = lambda x: x["median_warm_frame_ms"]
+    d = statistics.median(warm(t[0]) for t in turns)
+    iso_r = [warm(t[1]) / warm(t[0]) for t in turns]
+    mip_r = [warm(t[2]) / warm(t[0]) for t in turns]
+    n = f" ({len(turns)} turns, the median of each turn's ratio; turns: " if len(turns) > 1 else " ("
+    runs = lambda rs: n + ", ".join(ratio(r) for r in rs) + ")"
+    dvr, iso, mip = turns[0]
     return [
         row("modes: warm 1080p DVR frame, MNI rotation (the baseline of the modes)", f"{ms(d)}, {dvr['samples'] / 1e6:.1f} M samples"),
-        row("modes: warm 1080p isosurface frame (iso 80), same", f"{ms(iso['median_warm_frame_ms'])} = "
-            f"**{ratio(iso['median_warm_frame_ms'] / d)} DVR**", "≤ 1.5× DVR", iso["median_warm_frame_ms"] <= 1.5 * d),
-        row("modes: warm 1080p MIP frame, same", f"{ms(mip['median_warm_frame_ms'])} = **{ratio(mip['median_warm_frame_ms'] / d)} DVR**"
-            f", {mip['samples'] / 1e6:.0f} M samples", "≤ 1.5× DVR", mip["median_warm_frame_ms"] <= 1.5 * d),
+        row("modes: warm 1080p isosurface frame (iso 80), same", f"{ms(statistics.median(warm(t[1]) for t in turns))} = "
+            f"**{ratio(statistics.median(iso_r))} DVR**" + runs(iso_r), "≤ 1.5× DVR", statistics.median(iso_r) <= 1.5),
+        row("modes: warm 1080p MIP frame, same", f"{ms(statistics.median(warm(t[2]) for t in turns))} = "
+            f"**{ratio(statistics.median(mip_r))} DVR**" + runs(mip_r) + f", {mip['samples'] / 1e6:.0f} M samples",
+            "≤ 1.5× DVR", statistics.median(mip_r) <= 1.5),
         row("modes: warm 512² axial slice of the MNI T1", f"**{ms(sl['median_warm_frame_ms'])}**", "< 50 ms",
             sl["median_warm_frame_ms"] < 50),
     ]
