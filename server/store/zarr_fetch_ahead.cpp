@@ -24,12 +24,12 @@ std::vector<HostCache::Value> ZarrSource::fetch_many(const std::vector<std::pair
     std::vector<std::pair<size_t, size_t>> list;  // (chunk, inner chunk)
   };
   std::map<std::string, Shard> by_shard;
-  std::vector<std::vector<size_t>> items;
+  std::vector<size_t> plain;  // chunks of unsharded levels
   for (size_t i = 0; i < chunks.size(); ++i) {
     const auto& [level, p] = chunks[i];
     const auto& a = ms_.levels[level];
     if (!a.sharding) {
-      items.push_back({i});
+      plain.push_back(i);
       continue;
     }
     size_t inner = 0;
@@ -39,9 +39,7 @@ std::vector<HostCache::Value> ZarrSource::fetch_many(const std::vector<std::pair
   }
   std::vector<std::string> shard_keys;
   for (auto& [key, shard] : by_shard) shard_keys.push_back(key);
-  for (size_t w = 0; w < shard_keys.size(); ++w) items.push_back({});  // after the plain chunks
-  const size_t n_plain = items.size() - shard_keys.size();
-  const size_t n_items = items.size();
+  const size_t n_plain = plain.size(), n_items = n_plain + shard_keys.size();
   std::vector<HostCache::Value> out(chunks.size());
   // The fetchers decode at the caller's priority (a server's loaders run niced below its render
   // thread): a thread is only ever niced further, which needs no privilege (Linux, per thread).
@@ -59,7 +57,7 @@ std::vector<HostCache::Value> ZarrSource::fetch_many(const std::vector<std::pair
     std::vector<size_t> which;
     auto t0 = std::chrono::steady_clock::now();
     if (w < n_plain) {
-      which = items[w];
+      which = {plain[w]};
       const auto& [level, p] = chunks[which[0]];
       stored.push_back(store_->get(ms_.levels[level].chunk_key(chunk_index(level, p))));
     } else {
