@@ -7,7 +7,7 @@ namespace gridleap {
 
 std::shared_ptr<BrickSource> open_source(const std::string& spec, uint64_t cache_bytes) {
   if (spec.rfind("procedural:", 0) == 0) return open_procedural(spec);
-  if (is_ome_zarr(spec)) return std::make_shared<ZarrSource>(spec, cache_bytes);
+  if (auto z = open_ome_zarr(spec, cache_bytes)) return z;
   return std::make_shared<StoreSource>(spec, cache_bytes);
 }
 

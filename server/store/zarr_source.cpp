@@ -107,29 +107,19 @@ AxisMap map_axis(int64_t lo, int64_t len, int64_t n, int64_t C) {
 
 }  // namespace
 
-bool is_ome_zarr(const std::string& spec) {
-  // A store's URL may carry a query of its own (a presigned URL), not a selection.
-  const std::string path = spec.substr(0, spec.find('?'));
-  if (path.size() > 8 && path.compare(path.size() - 8, 8, ".glstore") == 0) return false;
-  std::string loc = parse_spec(spec).location;
-  if (!is_remote_url(loc) && !std::filesystem::is_directory(loc)) return false;
-  // A remote location that fails to answer (403, down) fails here with its reason; a local
-  // folder that cannot be read is no image (its reader then names the problem).
-  if (is_remote_url(loc)) return zarr::looks_like_ome_zarr(*open_object_store(loc));
-  try {
-    return zarr::looks_like_ome_zarr(*open_object_store(loc));
-  } catch (const Error&) {
-    return false;
-  }
-}
+std::string ZarrSource::location_of(const std::string& spec) { return parse_spec(spec).location; }
 
-ZarrSource::ZarrSource(const std::string& spec, uint64_t cache_bytes) : spec_(spec), cache_(cache_bytes) {
+ZarrSource::ZarrSource(const std::string& spec, uint64_t cache_bytes)
+    : ZarrSource(spec, cache_bytes, open_object_store(parse_spec(spec).location), {}) {}
+
+ZarrSource::ZarrSource(const std::string& spec, uint64_t cache_bytes, std::unique_ptr<ObjectStore> store, Reads read)
+    : spec_(spec), cache_(cache_bytes) {
   Spec s = parse_spec(spec);
   c_ = s.c;
   t_ = s.t;
-  store_ = open_object_store(s.location);
+  store_ = std::move(store);
   if (is_remote_url(s.location)) fetchers_ = std::make_unique<ThreadPool>(8);
-  ms_ = zarr::read_multiscale(*store_);
+  ms_ = read_metadata(*store_, std::move(read));
   // Chunks fetched from afar may be kept on local disk, keyed by the image's metadata; the
   // metadata itself was read fresh above.
   const std::string fingerprint = metadata_id();

@@ -7,6 +7,7 @@
 // are decoded and kept beside the cache, so brick_range answers once a chunk has been seen;
 // with GRIDLEAP_RANGE_CACHE=DIR they persist in DIR across runs (never in the image itself).
 #include <atomic>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -29,7 +30,13 @@ class ZarrSource : public BrickSource {
   // spec: a local folder, http(s):// or s3:// URL, optionally followed by "?c=N&t=N".
   // Throws Error on unreadable or invalid metadata, UsageError on a bad channel or time step.
   ZarrSource(const std::string& spec, uint64_t cache_bytes);
+  // The same on the image's store, already open, and with what was read of it (key -> bytes,
+  // nullopt: missing), which is not read again.
+  using Reads = std::map<std::string, std::optional<std::vector<uint8_t>>>;
+  ZarrSource(const std::string& spec, uint64_t cache_bytes, std::unique_ptr<ObjectStore> store, Reads read);
   ~ZarrSource() override;
+  // Where spec's image is: spec without its "?c=&t=" selection (UsageError on a bad one).
+  static std::string location_of(const std::string& spec);
   const SourceInfo& info() const override { return info_; }
   void read_brick(int level, const Dims3& brick, int b, int g, void* out) override;
   std::optional<std::array<double, 2>> brick_range(int level, const Dims3& brick, int b, int g) override;
@@ -68,6 +75,8 @@ class ZarrSource : public BrickSource {
   // The shard holding chunk idx of a sharded array, and the chunk's place in its index.
   std::vector<int64_t> shard_of(const zarr::Array& a, const std::vector<int64_t>& idx, size_t* inner) const;
   // Chunks of one level fetched together and decoded, in the order given (fetch_ahead).
+  // The image's metadata, reading through `read` first (zarr_open.cpp).
+  static zarr::Multiscale read_metadata(ObjectStore& store, Reads read);
   std::vector<HostCache::Value> fetch_many(const std::vector<std::pair<int, Dims3>>& chunks);
   void check_level(int level) const;
   // Voxels lo + [0, len) of a level, each coordinate clamped to the level.
@@ -98,5 +107,9 @@ class ZarrSource : public BrickSource {
 // True when spec (without its "?c=&t=" selection) names an OME-Zarr image. For a URL, Error when
 // the server cannot tell (403, wrong credentials, down after retries), naming the URL.
 bool is_ome_zarr(const std::string& spec);
+// The image spec names, or null when it names none (is_ome_zarr's test, errors included): the
+// object store and the root metadata that test read are the image's, not read a second time
+// (on a remote store, a second connection and round trip).
+std::shared_ptr<ZarrSource> open_ome_zarr(const std::string& spec, uint64_t cache_bytes);
 
 }  // namespace gridleap

@@ -276,6 +276,21 @@ TEST(RemoteServerDown, MidReadRetriesThenFailsNamingTheChunk) {
   EXPECT_GE(src.cache_stats().fetch_retries, 3u);  // 3 for each request that failed
 }
 
+// What telling a remote image from a .glstore read is not read again by the source: one
+// request for the root metadata, and one for each level's, however the image is opened.
+TEST_F(RemoteSources, OpeningAnImageReadsEachMetadataObjectOnce) {
+  size_t root = nginx->requests_for("v3s.ome.zarr/zarr.json"), lv = nginx->requests_for("v3s.ome.zarr/0/zarr.json");
+  auto src = open_source(nginx->url("v3s.ome.zarr"), 64 << 20);
+  EXPECT_EQ(src->info().levels.size(), ZarrSource(data->file("v3s.ome.zarr"), 64 << 20).info().levels.size());
+  EXPECT_EQ(nginx->requests_for("v3s.ome.zarr/zarr.json") - root, 1u);
+  EXPECT_EQ(nginx->requests_for("v3s.ome.zarr/0/zarr.json") - lv, 1u);
+  // A v2 image answers the probe for zarr.json with 404, then .zattrs: each asked once.
+  size_t z3 = nginx->requests_for("v2.ome.zarr/zarr.json"), za = nginx->requests_for("v2.ome.zarr/.zattrs");
+  open_source(nginx->url("v2.ome.zarr"), 64 << 20);
+  EXPECT_EQ(nginx->requests_for("v2.ome.zarr/zarr.json") - z3, 1u);
+  EXPECT_EQ(nginx->requests_for("v2.ome.zarr/.zattrs") - za, 1u);
+}
+
 TEST_F(RemoteSources, FetchAheadBringsAnImagesChunksTogetherAndTheReadsFetchNoMore) {
   for (const char* name : {"v2.ome.zarr", "v3s.ome.zarr"}) {
     SCOPED_TRACE(name);

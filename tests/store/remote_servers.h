@@ -144,7 +144,7 @@ struct Nginx {
     std::string d = dir.path.string();
     std::ofstream(d + "/nginx.conf") << "daemon off;\nmaster_process off;\nworker_processes 1;\n"
                                      << "error_log " << d << "/error.log;\npid " << d << "/nginx.pid;\n"
-                                     << "events { worker_connections 64; }\nhttp {\n  access_log off;\n"
+                                     << "events { worker_connections 64; }\nhttp {\n  access_log " << d << "/access.log;\n"
                                      << "  client_body_temp_path " << d << "/body;\n  proxy_temp_path " << d
                                      << "/proxy;\n  fastcgi_temp_path " << d << "/fcgi;\n  uwsgi_temp_path " << d
                                      << "/uwsgi;\n  scgi_temp_path " << d << "/scgi;\n"
@@ -155,6 +155,13 @@ struct Nginx {
     if (!wait_listening(proc, port, 10)) why_not = "nginx did not start: " + slurp(d + "/error.log");
   }
   std::string url(const std::string& path) const { return "http://127.0.0.1:" + std::to_string(port) + "/" + path; }
+  // How many requests so far asked for `path` (its access log's lines that name it).
+  size_t requests_for(const std::string& path) const {
+    std::ifstream in(dir.path.string() + "/access.log");
+    size_t n = 0;
+    for (std::string line; std::getline(in, line);) n += line.find(" /" + path + " HTTP/") != std::string::npos;
+    return n;
+  }
 };
 
 // tests/store/flaky_http_server.py: answers 503 to the first `fail` GETs.
