@@ -51,19 +51,27 @@ std::string zarr_location(const std::string& spec) {
   return loc;
 }
 
-// Whether store holds an OME-Zarr image, the reads that told it into *read. A remote location
-// that fails to answer (403, down) fails here with its reason; a local folder that cannot be
-// read is no image (its reader then names the problem).
-bool probe_ome_zarr(ObjectStore& store, bool remote, ZarrSource::Reads* read) {
-  GetMemo memo(store, {});
-  bool yes = false;
+// The store of spec's image and what telling it an image read; no store where spec names none.
+// A remote location that fails to answer (403, down) fails here with its reason; a local folder
+// that cannot be read is no image (its reader then names the problem).
+struct Probe {
+  std::unique_ptr<ObjectStore> store;
+  ZarrSource::Reads read;
+};
+
+Probe probe_ome_zarr(const std::string& spec) {
+  std::string loc = zarr_location(spec);
+  if (loc.empty()) return {};
   try {
-    yes = zarr::looks_like_ome_zarr(memo);
+    Probe p{open_object_store(loc), {}};
+    GetMemo memo(*p.store, {});
+    if (!zarr::looks_like_ome_zarr(memo)) return {};
+    p.read = memo.take();
+    return p;
   } catch (const Error&) {
-    if (remote) throw;
+    if (is_remote_url(loc)) throw;
+    return {};
   }
-  if (read) *read = memo.take();
-  return yes;
 }
 
 }  // namespace
@@ -74,25 +82,11 @@ zarr::Multiscale ZarrSource::read_metadata(ObjectStore& store, Reads read) {
 }
 
 std::shared_ptr<ZarrSource> open_ome_zarr(const std::string& spec, uint64_t cache_bytes) {
-  std::string loc = zarr_location(spec);
-  if (loc.empty()) return nullptr;
-  auto store = open_object_store(loc);
-  ZarrSource::Reads read;
-  if (!probe_ome_zarr(*store, is_remote_url(loc), &read)) return nullptr;
-  return std::make_shared<ZarrSource>(spec, cache_bytes, std::move(store), std::move(read));
+  Probe p = probe_ome_zarr(spec);
+  if (!p.store) return nullptr;
+  return std::make_shared<ZarrSource>(spec, cache_bytes, std::move(p.store), std::move(p.read));
 }
 
-bool is_ome_zarr(const std::string& spec) {
-  std::string loc = zarr_location(spec);
-  if (loc.empty()) return false;
-  if (!is_remote_url(loc)) {
-    try {
-      return probe_ome_zarr(*open_object_store(loc), false, nullptr);
-    } catch (const Error&) {
-      return false;  // the folder cannot be opened as a store
-    }
-  }
-  return probe_ome_zarr(*open_object_store(loc), true, nullptr);
-}
+bool is_ome_zarr(const std::string& spec) { return probe_ome_zarr(spec).store != nullptr; }
 
 }  // namespace gridleap
