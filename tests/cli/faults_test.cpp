@@ -96,12 +96,14 @@ std::string read_text(const std::string& p) {
 
 }  // namespace
 
-// Ten kills at random moments of an import: two during start-up (before its temporary appears, as
-// timed on an uninterrupted import), eight while it writes (a moment drawn over the uninterrupted
-// import's writing time (its first 80 %), counted from when this run's temporary appears, as start-up times vary
-// much on a busy machine). After each, the store's name
-// holds the whole store (byte for byte the uninterrupted one) or nothing, and besides it at most
-// the killed run's temporary: each run removes the one the run before it left.
+// Kills at random moments of an import: two during start-up (before its temporary appears, as
+// timed on an uninterrupted import), then kills while it writes until eight have landed there (a
+// moment drawn over the uninterrupted import's writing time, first its first 80 %, counted from
+// when this run's temporary appears, as start-up times vary much on a busy machine). A kill that
+// comes after the import ended shrinks the window for the next ones: on a busy machine later
+// imports often write faster than the timed one. After each, the store's name holds the whole
+// store (byte for byte the uninterrupted one) or nothing, and besides it at most the killed run's
+// temporary: each run removes the one the run before it left.
 TEST(ImportKilled, NoStoreIsEverHalfWrittenAndTheNextRunCleansUp) {
   TempDir d;
   std::string raw = d / "v.raw";
@@ -138,12 +140,14 @@ TEST(ImportKilled, NoStoreIsEverHalfWrittenAndTheNextRunCleansUp) {
   unsigned seed = rd();
   SCOPED_TRACE("seed " + std::to_string(seed));
   std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> startup(0.0, created_s), writing(0.0, 0.8 * (whole_s - created_s));
-  int mid_import = 0, mid_write = 0;
-  for (int i = 0; i < 10; ++i) {
+  std::uniform_real_distribution<double> startup(0.0, created_s), unit(0.0, 1.0);
+  double window_s = 0.8 * (whole_s - created_s);
+  const int kStartupKills = 2, kWantMidWrite = 8, kMaxKills = 30;
+  int kills = 0, mid_import = 0, mid_write = 0;
+  for (int i = 0; i < kMaxKills && (i < kStartupKills || mid_write < kWantMidWrite); ++i) {
     fs::remove(store);
-    bool during_startup = i < 2;
-    double at = during_startup ? startup(rng) : writing(rng);
+    bool during_startup = i < kStartupKills;
+    double at = during_startup ? startup(rng) : window_s * unit(rng);
     pid = gltest::spawn_gridleap(args, d / "stdout.txt", d / "stderr.txt");
     ASSERT_GT(pid, 0);
     while (!during_startup && !has_partial_of(out_dir, pid) && still_running(pid))
@@ -152,7 +156,9 @@ TEST(ImportKilled, NoStoreIsEverHalfWrittenAndTheNextRunCleansUp) {
     ::kill(pid, SIGKILL);
     status = gltest::wait_status(pid);
     bool killed = status == 128 + SIGKILL;
+    ++kills;
     mid_import += killed;
+    if (!killed && !during_startup) window_s = 0.7 * at;
     SCOPED_TRACE("kill " + std::to_string(i) + " " + std::to_string(at) + " s " +
                  (during_startup ? "after the start" : "after the temporary appeared"));
     if (fs::exists(store)) EXPECT_TRUE(file_bytes(store) == want) << "a store that is not the whole store";
@@ -160,11 +166,11 @@ TEST(ImportKilled, NoStoreIsEverHalfWrittenAndTheNextRunCleansUp) {
     auto left = names_in(out_dir);
     left.erase("v.glstore");
     EXPECT_LE(left.size(), killed ? 1u : 0u) << "temporaries of earlier runs are left: " << *left.begin();
-    mid_write += !left.empty() || (killed && fs::exists(store));  // writing, or between rename and exit
+    mid_write += !during_startup && (!left.empty() || (killed && fs::exists(store)));  // writing, or between rename and exit
   }
-  std::printf("whole import %.2f s (temporary after %.2f s); of 10 kills %d landed before the import ended, %d "
-              "once the store was being written\n", whole_s, created_s, mid_import, mid_write);
-  EXPECT_GE(mid_write, 5) << "too few kills landed while the store was being written";
+  std::printf("whole import %.2f s (temporary after %.2f s); of %d kills %d landed before the import ended, %d "
+              "once the store was being written\n", whole_s, created_s, kills, mid_import, mid_write);
+  EXPECT_GE(mid_write, kWantMidWrite) << "too few kills landed while the store was being written";
   gltest::Run again = run_gridleap(d.path(), args);
   ASSERT_EQ(again.status, 0) << again.err;
   EXPECT_TRUE(file_bytes(store) == want);
