@@ -57,18 +57,24 @@ PoolRegistry g_pools;
 
 }  // namespace
 
-std::shared_ptr<DevicePool> DevicePool::shared(const std::shared_ptr<vk::Context>& ctx, DevicePoolSpec spec) {
+PoolLayout DevicePool::resolve_layout(const vk::Context& ctx, const DevicePoolSpec& spec) {
   // CPU drivers filter textures in software, several times slower than reading a buffer
   // (`git show c7eea3b:docs/bench/render.md`): there the pool is a uniform texel buffer when it fits the device's
   // texel limit (128 M texels on lavapipe: 512 MiB of uint8 records, against 128 MiB for a storage
   // buffer, and as fast). Its slots hold 2x2-corner records, so a budget holds 4x fewer bricks.
-  bool fits = buffer_fits(*ctx, spec);
-  if (spec.layout == PoolLayout::Auto)
-    spec.layout = ctx->props().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU && fits ? PoolLayout::TexelBuffer : PoolLayout::Atlas;
-  if (spec.layout == PoolLayout::TexelBuffer && !fits)
+  bool fits = buffer_fits(ctx, spec);
+  PoolLayout layout = spec.layout;
+  if (layout == PoolLayout::Auto)
+    layout = ctx.props().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU && fits ? PoolLayout::TexelBuffer : PoolLayout::Atlas;
+  if (layout == PoolLayout::TexelBuffer && !fits)
     throw UsageError("pool_layout buffer: pool_mb " + std::to_string(spec.budget_mb) +
                      " exceeds the device's texel buffer limit (" +
-                     std::to_string(ctx->props().limits.maxTexelBufferElements) + " texels)");
+                     std::to_string(ctx.props().limits.maxTexelBufferElements) + " texels)");
+  return layout;
+}
+
+std::shared_ptr<DevicePool> DevicePool::shared(const std::shared_ptr<vk::Context>& ctx, DevicePoolSpec spec) {
+  spec.layout = resolve_layout(*ctx, spec);
   std::lock_guard<std::mutex> lk(g_pools.mu);
   auto& w = g_pools.pools[{ctx.get(), spec}];
   if (auto p = w.lock()) return p;

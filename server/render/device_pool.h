@@ -28,7 +28,7 @@
 namespace gridleap {
 
 struct DevicePoolSpec {
-  PoolLayout layout = PoolLayout::Auto;  // Auto is resolved by DevicePool::create
+  PoolLayout layout = PoolLayout::Auto;  // Auto is resolved by DevicePool::resolve_layout
   VkFormat format = VK_FORMAT_R8_UNORM;  // the atlas's texel format (brick_data.h voxel_format)
   size_t value_bytes = 1;                // bytes of one value
   int brick = 32;                        // render brick edge b; slots are (b + 2 GHOST)^3
@@ -41,6 +41,10 @@ class DevicePool : public std::enable_shared_from_this<DevicePool> {
   // The process's pool for this context and spec (layout Auto resolved first), made on first
   // use. Throws UsageError when the layout cannot hold the budget, Error on device failure.
   static std::shared_ptr<DevicePool> shared(const std::shared_ptr<vk::Context>& ctx, DevicePoolSpec spec);
+  // The layout shared() gives this spec (Auto resolved), with the same UsageError when the
+  // layout cannot hold the budget: what a renderer compiles its pipelines for before the pool
+  // exists (making the pool commits its memory, which on CPU drivers takes as long as compiling).
+  static PoolLayout resolve_layout(const vk::Context& ctx, const DevicePoolSpec& spec);
   DevicePool(std::shared_ptr<vk::Context> ctx, const DevicePoolSpec& spec);  // spec.layout resolved
   DevicePool(const DevicePool&) = delete;
   DevicePool& operator=(const DevicePool&) = delete;

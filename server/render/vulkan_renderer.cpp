@@ -62,8 +62,17 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   spec.value_bytes = vf_.bytes;
   spec.brick = b_;
   spec.budget_mb = cfg.pool_mb;
+  buffer_pool_ = DevicePool::resolve_layout(ctx_, spec) == PoolLayout::TexelBuffer;
+  pass_ = std::make_unique<RaycastPass>(ctx_, buffer_pool_, wg_x, wg_y, uint32_t(vf_.bytes), uint32_t(layout_.levels()),
+                                        uint32_t(b_));
+  // The pipeline of the usual frame (perspective, greedy, unshaded) compiles while the pool is
+  // committed and the coarsest level loaded: on CPU drivers compiling takes as long as both.
+  const uint32_t usual_flags = gpu::FRAME_GREEDY | (cfg.final_only_frames ? gpu::FRAME_FINAL_ONLY : 0u);
+  std::future<VkPipeline> usual = std::async(std::launch::async, [this, usual_flags] {
+    return ctx_.pipelines().get(pass_->key(usual_flags | gpu::FRAME_FRESH));
+  });
   pool_ = DevicePool::shared(ctxp_, spec);
-  buffer_pool_ = pool_->texel_buffer();
+  GL_CHECK(pool_->texel_buffer() == buffer_pool_);
   dev_slot_bytes_ = pool_->slot_bytes();
   const uint32_t slots = pool_->slots();
   const LevelLayout& top = layout_.level(layout_.levels() - 1);
@@ -95,14 +104,6 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   cells_view_ = texel_view(ctx_.device(), cells_, std::min<uint64_t>(cell_bytes, uint64_t(lim.maxTexelBufferElements) * 4));
   texel_views_whole_ = texel_views_whole_ && cell_bytes <= uint64_t(lim.maxTexelBufferElements) * 4;
 
-  pass_ = std::make_unique<RaycastPass>(ctx_, buffer_pool_, wg_x, wg_y, uint32_t(vf_.bytes), uint32_t(layout_.levels()),
-                                        uint32_t(b_));
-  // The pipeline of the usual frame (perspective, greedy, unshaded) compiles while the pool is
-  // committed and the coarsest level loaded: on CPU drivers compiling takes as long as both.
-  const uint32_t usual_flags = gpu::FRAME_GREEDY | (cfg.final_only_frames ? gpu::FRAME_FINAL_ONLY : 0u);
-  std::future<VkPipeline> usual = std::async(std::launch::async, [this, usual_flags] {
-    return ctx_.pipelines().get(pass_->key(usual_flags | gpu::FRAME_FRESH));
-  });
   resize_outputs(1, 1, false);
 
   load_coarsest();
