@@ -197,5 +197,33 @@ TEST(VulkanRenderer, NoSeamsAcrossManyBrickBoundaries) {
     }
 }
 
+// A configuration the renderer cannot take is a UsageError naming the option, thrown before the
+// renderer makes anything of its own (the pool's layout is resolved before its pipeline compiles).
+TEST(VulkanRenderer, BadConfigurationIsAUsageErrorNamingTheOption) {
+  auto src = source();
+  auto expect_usage = [&](RendererConfig c, const std::string& want) {
+    try {
+      make_vulkan_renderer(src, c);
+      ADD_FAILURE() << "no error, want one naming " << want;
+    } catch (const UsageError& e) {
+      EXPECT_NE(std::string(e.what()).find(want), std::string::npos) << e.what();
+    }
+  };
+  RendererConfig c = vcfg();
+  c.brick = 24;
+  expect_usage(c, "--brick 24");
+  c = vcfg();
+  c.pool_mb = 0;
+  expect_usage(c, "--pool-mb");
+  // A terabyte of 2x2-corner records is beyond any device's texel buffer.
+  c = vcfg();
+  c.pool_layout = PoolLayout::TexelBuffer;
+  c.pool_mb = 1 << 20;
+  expect_usage(c, "pool_layout buffer: pool_mb 1048576 exceeds the device's texel buffer limit");
+  // The renderer works after them: nothing was left half made.
+  Converged ok = run_frame(*make_vulkan_renderer(src, vcfg()), persp(), test_tf(), small(false, false));
+  EXPECT_TRUE(ok.converged);
+}
+
 }  // namespace
 }  // namespace gridleap::test
