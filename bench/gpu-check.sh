@@ -12,6 +12,8 @@
 #                 a 6-frame rotation, 3 runs, each with its first image (for the PSNR at home)
 #   overlap       3 cold renders of the MNI T1 at the peers' size with --stats (one process
 #                 each): whether loading hides behind raycasting once the device raycasts
+#   modes         2 turns of a DVR, an iso (80) and a MIP rotation of the MNI T1 at the peers'
+#                 size (docs/benchmarks.md, the modes rows): the ratios of their warm frames
 #   scale         the scale bench: procedural:mandelbulb?size=8192, 1080p, pool 512 MiB, cache
 #                 1 GiB, one frame (docs/benchmarks.md), and the same at size=1024 for the ratio
 #
@@ -93,11 +95,11 @@ if [ "$quick" = 1 ]; then
   render_filter='VulkanRenderer.FullResMatchesModel:VulkanFrame.BadParametersAreUsageErrors:VulkanSources.MarschnerLobbFloat32'
   net_filter='ServerVulkanTest.ColdFrameStreamsItsPassesThenConverges'
   batch_filter='BatchRun.VulkanShardsEqualOneRun'
-  peers_size=320x180 peers_frames=2 peers_reps=1
+  peers_size=320x180 peers_frames=2 peers_reps=1 modes_frames=2
   scale_size=320x180 scale_big=512 scale_small=128 scale_pool=64 scale_cache=256
 else
   render_filter='*' net_filter='ServerVulkanTest.*' batch_filter='*'
-  peers_size=1920x1080 peers_frames=6 peers_reps=3
+  peers_size=1920x1080 peers_frames=6 peers_reps=3 modes_frames=4
   scale_size=1920x1080 scale_big=8192 scale_small=1024 scale_pool=512 scale_cache=1024
 fi
 
@@ -122,6 +124,20 @@ rep=0
 while [ "$rep" -lt 3 ]; do
   step "overlap-$rep" 60 "$bin/gridleap" render "$mni" -o "$res/overlap-$rep.png" --size "$peers_size" \
     --stats "$res/overlap-$rep.json"
+  rep=$((rep + 1))
+done
+
+# The modes rows' settings, DVR, iso and MIP in turn, so that a drift of the host's speed reaches
+# each mode alike.
+rep=0
+while [ "$rep" -lt 2 ]; do
+  for m in dvr iso mip; do
+    iso=""
+    [ "$m" = iso ] && iso="--iso 80"
+    # shellcheck disable=SC2086 # $iso is no word or two words
+    step "modes-$m-$rep" 30 "$bin/gridleap" bench render --source "$mni" --size "$peers_size" --engine vulkan \
+      --frames "$modes_frames" --scenario rotation --step 0.5 --preview 8 --pool-mb 64 --mode "$m" $iso
+  done
   rep=$((rep + 1))
 done
 
