@@ -28,17 +28,17 @@ struct alignas(16) uvec4 { uint32_t x, y, z, w; };
 #define BIND_POOL 7       // sampler3D: the brick atlas
 #define BIND_SLOT_USE 8   // buffer uint slot_use[]: last pass mark per pool slot
 #define BIND_COUNTERS 9   // buffer Counters
-#define BIND_POOL_BUFFER 10  // usamplerBuffer: the brick pool as 2x2-corner records (CPU devices; the other mode)
+#define BIND_POOL_BUFFER 10  // uimageBuffer: the brick pool as 2x2-corner records (CPU devices; the other mode)
 #define BIND_CELLS 11     // buffer uint cells[]: per pool slot, CELL_BITS per CELL^3 cell: its empty radius (below)
 #define BIND_RAY_LIST 12  // buffer uint ray_list[2 * W * H]: two halves, the rays a pass left unfinished (x | y << 16)
 #define BIND_TILE_RANGE 13  // buffer vec2 tile_range[]: per RAY_TILE^2 pixel tile, where its rays may meet anything visible (render/ray_bounds.h)
 #define BIND_TILE_LIST 14  // buffer uint tile_list[]: a first pass's tiles (x | y << 16), those with a range first
-// usamplerBuffer: the same words as BIND_CELLS (R32_UINT), which MIP and MinIP read with a gather
-// in their sample loop (CPU drivers loop lane by lane over a storage-buffer load; a gather is
-// straight-line code). The other modes read BIND_CELLS, whose lane loop skips the lanes that keep
-// their cached word.
+// uimageBuffer: the same words as BIND_CELLS (R32_UINT), which MIP and MinIP read with a gather
+// in their sample loop (CPU drivers loop lane by lane over a storage-buffer load; an image load
+// is a gather in straight-line code, where a uniform texel buffer's texelFetch is a call). The
+// other modes read BIND_CELLS, whose lane loop skips the lanes that keep their cached word.
 #define BIND_CELLS_TEX 15
-#define BIND_PAGES_TEX 16  // usamplerBuffer: the page table (BIND_PAGES) for MIP and MinIP's brick loop, likewise
+#define BIND_PAGES_TEX 16  // uimageBuffer: the page table (BIND_PAGES) for MIP and MinIP's brick loop, likewise
 #define BINDING_COUNT 17
 
 // ---- page table words (paper section 3.3) ----------------------------------------------------

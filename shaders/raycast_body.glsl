@@ -221,7 +221,7 @@ void main() {
         for (;;) {
           L = settle_sample(k, t0, Delta, jit);
           float tk = t0 + (float(k) + jit) * Delta;
-          if (tk >= t1 || acc.a >= ert) {
+          if (tk >= t1 || acc.a >= ert || extreme_at_end(acc, mode)) {
             end = true;
             break;
           }
@@ -229,7 +229,7 @@ void main() {
           bk = brick_at(L, u);
           pi = page_index(L, bk);
           // MIP, MinIP (which cross many bricks a ray): a gather, not a storage-buffer load.
-          w = mode == MODE_MIP || mode == MODE_MINIP ? texelFetch(page_tex, int(pi)).x : page[pi];
+          w = mode == MODE_MIP || mode == MODE_MINIP ? imageLoad(page_tex, int(pi)).x : page[pi];
           texit = min(brick_exit(L, bk, ou, du), level_until(L));
           wf = w & PT_FLAG_MASK;
           if (forced || (wf != PT_EMPTY && wf != PT_EMPTY_TREE)) {
@@ -293,9 +293,18 @@ void main() {
           lk_end = (min(tend, t1) - t0) / Delta - jit;
         }
         uint cached_cw = 0xFFFFFFFFu, cached_bits = 0u;
+        bool ext_end = false;
         prev_ok = false;
         // The first sample belongs to this brick by construction; later ones while inside.
         do {
+          // MIP, MinIP: a ray whose extreme reached the end of the TF's range is done, seen an
+          // iteration late: its last sample's gather stays off the chain that leads from one
+          // sample to the next (an exit taken on the value at once made every iteration wait for
+          // the gather), and the iteration between leaps (no cell can move the extreme).
+          if (mode == MODE_MIP || mode == MODE_MINIP) {
+            if (ext_end) break;
+            ext_end = extreme_at_end(acc, mode);
+          }
           float t = t0 + (float(k) + jit) * Delta;
           vec3 uu = ou + t * du;
           vec3 c = clamp(uu * n - 0.5, vec3(0.0), n - 1.0);
@@ -312,7 +321,7 @@ void main() {
           uint cw = cell_base + cidx / per_word;
           if (mode == MODE_MIP || mode == MODE_MINIP) {
             // MIP, MinIP: a gather each iteration (their rays change word every few samples).
-            cached_bits = texelFetch(cell_tex, int(cw)).x;
+            cached_bits = imageLoad(cell_tex, int(cw)).x;
           } else if (cw != cached_cw) {
             cached_bits = cell_bits[cw];
             cached_cw = cw;
@@ -371,11 +380,6 @@ void main() {
               acc.g = 1.0;
               flags |= RAY_SAMPLED;
               k += m;
-              // Nothing passes the end of the TF's range: the ray is done (acc.a ends it).
-              if (mode == MODE_MIP ? acc.r >= 1.0 : acc.r <= 0.0) {
-                acc.a = 1.0;
-                break;
-              }
               continue;
             }
             // Mode iso (section 8): the first crossing between two consecutive kept samples.
@@ -465,6 +469,7 @@ void main() {
         acc = vec4(rgb, 1.0);
       }
       }  // the march
+      if (extreme_at_end(acc, mode)) acc.a = 1.0;  // ended by the TF: its class is saturated
       if (acc.a >= fr.params.y) flags |= RAY_SATURATED;
       taken = nsamp - st.samples;
     }

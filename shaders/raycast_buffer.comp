@@ -25,16 +25,20 @@ layout(std430, binding = BIND_LAYERS) writeonly buffer LayersOut { vec4 out_laye
 layout(std140, binding = BIND_TF) uniform TfBlock { uvec4 tf[TF_ENTRIES]; };
 // The pool as slots of S^3 records, x fastest: record v holds the 2x2 corners (dx fastest, then
 // dy) of voxel v in its z slice (host: expand_corners), so a trilinear sample is two loads, at
-// v and v + S^2. A record is one texel: R32 (uint8 values), RG32 (uint16), RGBA32 (float); CPU
-// drivers fetch texels in straight-line code, and allow 4x the bytes of a storage buffer.
-layout(binding = BIND_POOL_BUFFER) uniform usamplerBuffer pool_tex;
+// v and v + S^2. A record is one texel: R32 (uint8 values), RG32 (uint16), RGBA32 (float), one
+// declaration each, of which VOXEL_BYTES keeps one. A storage texel buffer: lavapipe loads its
+// texels in straight-line code, where a uniform texel buffer's texelFetch is a call, and CPU
+// drivers allow 4x the bytes of a storage buffer.
+layout(binding = BIND_POOL_BUFFER, r32ui) uniform readonly restrict uimageBuffer pool_r32;
+layout(binding = BIND_POOL_BUFFER, rg32ui) uniform readonly restrict uimageBuffer pool_rg32;
+layout(binding = BIND_POOL_BUFFER, rgba32ui) uniform readonly restrict uimageBuffer pool_rgba32;
 // Bytes per voxel value: 1 (uint8), 2 (uint16, int16 shifted), 4 (float32).
 layout(constant_id = 2) const uint VOXEL_BYTES = 1u;
 layout(std430, binding = BIND_SLOT_USE) coherent buffer SlotUse { uint slot_use[]; };
 layout(std430, binding = BIND_COUNTERS) coherent buffer CountersBlock { Counters counters; };
 layout(std430, binding = BIND_CELLS) readonly buffer Cells { uint cell_bits[]; };
-layout(binding = BIND_CELLS_TEX) uniform usamplerBuffer cell_tex;  // the same words, for gathers
-layout(binding = BIND_PAGES_TEX) uniform usamplerBuffer page_tex;  // page[], for gathers
+layout(binding = BIND_CELLS_TEX, r32ui) uniform readonly restrict uimageBuffer cell_tex;  // the same words, for gathers
+layout(binding = BIND_PAGES_TEX, r32ui) uniform readonly restrict uimageBuffer page_tex;  // page[], for gathers
 layout(std430, binding = BIND_RAY_LIST) buffer RayList { uint ray_list[]; };
 layout(std430, binding = BIND_TILE_RANGE) readonly buffer TileRange { vec2 tile_range[]; };
 layout(std430, binding = BIND_TILE_LIST) readonly buffer TileList { uint tile_list[]; };
@@ -54,11 +58,11 @@ float sample_brick(uint slot, vec3 slot_base, vec3 p) {
   vec4 z0, z1;  // (c000, c100, c010, c110) and the same at z + 1
   const uint sz = S * S;
   if (VOXEL_BYTES == 1u) {
-    z0 = bytes4(texelFetch(pool_tex, int(v)).x); z1 = bytes4(texelFetch(pool_tex, int(v + sz)).x);
+    z0 = bytes4(imageLoad(pool_r32, int(v)).x); z1 = bytes4(imageLoad(pool_r32, int(v + sz)).x);
   } else if (VOXEL_BYTES == 2u) {
-    z0 = halves4(texelFetch(pool_tex, int(v)).xy); z1 = halves4(texelFetch(pool_tex, int(v + sz)).xy);
+    z0 = halves4(imageLoad(pool_rg32, int(v)).xy); z1 = halves4(imageLoad(pool_rg32, int(v + sz)).xy);
   } else {
-    z0 = uintBitsToFloat(texelFetch(pool_tex, int(v))); z1 = uintBitsToFloat(texelFetch(pool_tex, int(v + sz)));
+    z0 = uintBitsToFloat(imageLoad(pool_rgba32, int(v))); z1 = uintBitsToFloat(imageLoad(pool_rgba32, int(v + sz)));
   }
   vec4 c = mix(z0, z1, f.z);
   vec2 cy = mix(c.xy, c.zw, f.y);

@@ -30,7 +30,7 @@ bool buffer_fits(const vk::Context& ctx, const DevicePoolSpec& s) {
   uint64_t slot_bytes = 4 * slot_voxels(s.brick) * s.value_bytes;
   uint64_t slots = std::max<uint64_t>(1, (s.budget_mb << 20) / slot_bytes);
   return slots * slot_voxels(s.brick) <= ctx.props().limits.maxTexelBufferElements &&
-         (rfp.bufferFeatures & VK_FORMAT_FEATURE_UNIFORM_TEXEL_BUFFER_BIT) != 0;
+         (rfp.bufferFeatures & VK_FORMAT_FEATURE_STORAGE_TEXEL_BUFFER_BIT) != 0;
 }
 
 // A layout transition of the whole atlas between the given stages and accesses.
@@ -59,7 +59,7 @@ PoolRegistry g_pools;
 
 PoolLayout DevicePool::resolve_layout(const vk::Context& ctx, const DevicePoolSpec& spec) {
   // CPU drivers filter textures in software, several times slower than reading a buffer
-  // (`git show c7eea3b:docs/bench/render.md`): there the pool is a uniform texel buffer when it fits the device's
+  // (`git show c7eea3b:docs/bench/render.md`): there the pool is a storage texel buffer when it fits the device's
   // texel limit (128 M texels on lavapipe: 512 MiB of uint8 records, against 128 MiB for a storage
   // buffer, and as fast). Its slots hold 2x2-corner records, so a budget holds 4x fewer bricks.
   bool fits = buffer_fits(ctx, spec);
@@ -140,7 +140,7 @@ DevicePool::DevicePool(std::shared_ptr<vk::Context> ctxp, const DevicePoolSpec& 
 
   if (buffer_) {
     pool_buf_ = vk::Buffer(ctx, n * dev_slot_bytes_,
-                           VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, false);
+                           VK_BUFFER_USAGE_STORAGE_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, false);
     VkBufferViewCreateInfo bvi{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
     bvi.buffer = pool_buf_.get();
     bvi.format = record_format(spec.value_bytes);

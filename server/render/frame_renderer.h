@@ -20,7 +20,7 @@ namespace gridleap {
 enum class Engine { Vulkan, Reference };
 enum class Strategy { Greedy, Global };  // Algorithms 2 and 3 of the design reference
 enum class DebugView { None, Classification, Lod };
-// How the Vulkan renderer holds its brick pool: a uniform texel buffer of 2x2-corner records
+// How the Vulkan renderer holds its brick pool: a storage texel buffer of 2x2-corner records
 // with trilinear interpolation in the shader (fastest on CPU drivers, up to the device's texel
 // limit), or the 3D image atlas with hardware filtering (the layout of GPUs). Auto picks the
 // buffer on CPU devices where it fits, else the atlas.

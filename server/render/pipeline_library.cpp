@@ -59,14 +59,16 @@ std::string pipeline_cache_path(const VkPhysicalDeviceProperties& props, uint64_
 VkDescriptorType PipelineLibrary::binding_type(uint32_t b) {
   // The TF is a uniform buffer: CPU drivers (lavapipe) gather uniform loads in straight-line
   // SIMD code but loop lane by lane over storage-buffer loads at divergent addresses
-  // (`git show c7eea3b:docs/bench/render.md`: 1.45x per frame).
+  // (`git show c7eea3b:docs/bench/render.md`: 1.45x per frame). The pool and the texel views are
+  // storage texel buffers: lavapipe loads their texels inline, a uniform texel buffer's texelFetch
+  // calls a small function, which makes the caller spill around it (5-7% of a frame).
   switch (b) {
     case BIND_FRAME:
     case BIND_TF: return VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER;
     case BIND_POOL: return VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER;
     case BIND_POOL_BUFFER:
     case BIND_CELLS_TEX:
-    case BIND_PAGES_TEX: return VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+    case BIND_PAGES_TEX: return VK_DESCRIPTOR_TYPE_STORAGE_TEXEL_BUFFER;
     default: return VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
   }
 }

@@ -36,7 +36,7 @@ RaycastPass::RaycastPass(vk::Context& ctx, bool buffer_pool, uint32_t wg_x, uint
   VkDescriptorPoolSize sizes[4] = {{VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 2},
                                    {VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1},
                                    {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, BINDING_COUNT},
-                                   {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, 3}};
+                                   {VK_DESCRIPTOR_TYPE_STORAGE_TEXEL_BUFFER, 3}};
   VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
   dpi.maxSets = 1;
   dpi.poolSizeCount = 4;

@@ -89,7 +89,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
 
   const VkBufferUsageFlags storage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT |
                                      VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
-  pages_ = vk::Buffer(ctx_, pt_bytes, storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, true);
+  pages_ = vk::Buffer(ctx_, pt_bytes, storage | VK_BUFFER_USAGE_STORAGE_TEXEL_BUFFER_BIT, true);
   pages_view_ = texel_view(ctx_.device(), pages_, std::min<uint64_t>(pt_bytes, uint64_t(lim.maxTexelBufferElements) * 4));
   texel_views_whole_ = pt_bytes <= uint64_t(lim.maxTexelBufferElements) * 4;
   pt_ = PageTable({pages_.as<uint32_t>(), size_t(layout_.total())}, slots);
@@ -99,7 +99,7 @@ VulkanRenderer::VulkanRenderer(std::shared_ptr<BrickSource> src, const RendererC
   std::memset(slot_use_.mapped(), 0, uint64_t(slots) * 4);
   fs_ = std::make_unique<FrameState>(ctx_, cfg.hash_size);
   const uint64_t cell_bytes = uint64_t(slots) * cell_words_.words() * 4;
-  cells_ = vk::Buffer(ctx_, cell_bytes, storage | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, true);
+  cells_ = vk::Buffer(ctx_, cell_bytes, storage | VK_BUFFER_USAGE_STORAGE_TEXEL_BUFFER_BIT, true);
   std::memset(cells_.mapped(), 0, cell_bytes);  // every cell visible (radius 0) until classified
   cells_view_ = texel_view(ctx_.device(), cells_, std::min<uint64_t>(cell_bytes, uint64_t(lim.maxTexelBufferElements) * 4));
   texel_views_whole_ = texel_views_whole_ && cell_bytes <= uint64_t(lim.maxTexelBufferElements) * 4;

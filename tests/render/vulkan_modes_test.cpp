@@ -173,6 +173,34 @@ TEST(VulkanModes, MipLeapsWhatTheTfHidesBelow) {
   EXPECT_EQ(h.ref_samples, a.ref_samples) << "the reference leaps nothing";
 }
 
+TEST(VulkanModes, MipRaysEndAtTheTfRangesEnd) {
+  // A TF range that ends below the data's largest value: rays whose extreme reaches it (s = 1)
+  // can meet nothing larger, end there and are classed saturated; the picture is the
+  // reference's, which marches on to the end of every ray.
+  auto src = source();
+  auto vk = make_vulkan_renderer(src, vcfg(16));
+  auto vr = src->info().value_range;
+  for (std::string js : {R"({"mode": "mip"})", R"({"mode": "minip"})"}) {
+    TransferFunction tf = test_tf();
+    tf.opacity = {{0.0, 0.1}, {1.0, 0.3}};  // MinIP: the zero background is visible
+    bool mip = js.find("minip") == std::string::npos;
+    tf.range = mip ? std::array<double, 2>{vr[0], vr[0] + 0.45 * (vr[1] - vr[0])}
+                   : std::array<double, 2>{vr[0] + 0.3 * (vr[1] - vr[0]), vr[1]};
+    Both b = render_both(src, *vk, frame(js), tf);
+    EXPECT_GE(b.db, 50.0) << js;
+    const std::vector<float>& cls = vk->class_layer();
+    const double end_a = tf.opacity_at(mip ? 1.0 : 0.0);
+    size_t saturated = 0, shown = 0;
+    for (size_t i = 0; i < cls.size(); ++i) {
+      if (b.vk.rgba[4 * i + 3] != 0) ++shown;
+      if (cls[i] != 2.0f) continue;
+      ++saturated;
+      EXPECT_NEAR(b.vk.rgba[4 * i + 3], end_a, 1e-3) << js << ": a saturated ray shows the TF's end, pixel " << i;
+    }
+    EXPECT_GT(saturated, shown / 10) << js << ": rays through the blobs reach the range's end";
+  }
+}
+
 TEST(VulkanModes, AdaptiveModesConvergeCloseToFullResolution) {
   auto src = source();
   auto vk = make_vulkan_renderer(src, vcfg(16));
