@@ -64,4 +64,8 @@ float sample_brick(uint slot, vec3 slot_base, vec3 p) {
   return textureLod(pool, (slot_base + q + 0.5) * fr.pool_inv.xyz, 0.0).r;
 }
 
+// MIP and MinIP's samples (raycast_buffer.comp): the atlas filters normalised values.
+const float RAW_UNIT = 1.0;
+float sample_brick_raw(uint slot, vec3 slot_base, vec3 p) { return sample_brick(slot, slot_base, p); }
+
 #include "raycast_body.glsl"

@@ -49,6 +49,9 @@ void main() {
     if ((fflags & FRAME_FRESH) != 0u) {
       st.color = vec4(0.0); st.k = 0u; st.flags = 0u; st.depth = 0.0; st.lod_sum = 0.0; st.samples = 0u;
       st.t_end = 0.0; st.pad1 = 0u; st.pad2 = 0u;
+      // MIP, MinIP: acc.r holds the extreme, past the end of [0, 1] until the first sample.
+      if (mode == MODE_MIP) st.color.r = -1.0;
+      if (mode == MODE_MINIP) st.color.r = 2.0;
     } else {
       st = load_ray(idx);
     }
@@ -234,7 +237,7 @@ void main() {
           wf = w & PT_FLAG_MASK;
           if (forced || (wf != PT_EMPTY && wf != PT_EMPTY_TREE)) {
             // MIP, MinIP: a resident brick whose extreme cannot move the ray's is leapt whole.
-            if (mode != MODE_MIP && mode != MODE_MINIP || forced || wf != PT_RESIDENT || acc.g == 0.0) break;
+            if (mode != MODE_MIP && mode != MODE_MINIP || forced || wf != PT_RESIDENT) break;
             uint sw = cell_bits[(w & PT_SLOT_MASK) * SLOT_WORDS + CELL_WORDS];
             if (mode == MODE_MIP ? float(sw >> 16u) * (1.0 / 65535.0) > acc.r : float(sw & 0xFFFFu) * (1.0 / 65535.0) < acc.r) break;
           }
@@ -293,7 +296,13 @@ void main() {
           lk_end = (min(tend, t1) - t0) / Delta - jit;
         }
         uint cached_cw = 0xFFFFFFFFu, cached_bits = 0u;
+        // MIP, MinIP: sample k's position in the brick (voxel centres at integers), linear in k,
+        // clamped to the volume's voxels and the brick's half-voxel margin: one multiply-add an
+        // axis (0.86x the warm MIP frame; DVR, whose loop holds more, was no faster so).
+        vec3 l_a = (ou + (t0 + jit * Delta) * du) * n - 0.5 - bo, l_b = (Delta * du) * n;
+        vec3 l_lo = max(vec3(-0.5), -bo), l_hi = min(vec3(fb - 0.5), n - 1.0 - bo);
         bool ext_end = false;
+        uint nsamp_brick = nsamp;
         prev_ok = false;
         // The first sample belongs to this brick by construction; later ones while inside.
         do {
@@ -307,13 +316,19 @@ void main() {
           }
           float t = t0 + (float(k) + jit) * Delta;
           vec3 uu = ou + t * du;
-          vec3 c = clamp(uu * n - 0.5, vec3(0.0), n - 1.0);
-          vec3 local = clamp(c - bo, vec3(-0.5), vec3(fb - 0.5));
+          vec3 local;
+          if (mode == MODE_MIP || mode == MODE_MINIP) {
+            local = clamp(l_a + float(k) * l_b, l_lo, l_hi);
+          } else {
+            vec3 c = clamp(uu * n - 0.5, vec3(0.0), n - 1.0);
+            local = clamp(c - bo, vec3(-0.5), vec3(fb - 0.5));
+          }
           // A cell the TF makes empty (its range covers every voxel a sample inside it
           // interpolates, with one voxel to spare) is leapt over like an empty brick: the next
           // sample is the first one past the cell's far face. Edge cells reach to the brick's
           // faces (tend), which bound the leap.
-          uvec3 ci = min(uvec3(max(local, vec3(0.0)) * (1.0 / float(CELL))), uvec3(cb - 1u));
+          // local lies in [-0.5, b - 0.5]: truncation toward zero gives cells 0 to b / CELL - 1.
+          uvec3 ci = uvec3(ivec3(local * (1.0 / float(CELL))));
           uint cidx = ci.x + cb * (ci.y + cb * ci.z);
           // The word of 8 cells last read stays in a register: a storage-buffer load is a loop
           // over the lanes on CPU drivers, which skips the lanes that do not need it.
@@ -336,7 +351,7 @@ void main() {
                                        : float(r) * (1.0 / float(CELL_RADIUS_MAX - 1u));
             float q = mode == MODE_MIP ? span.y - (span.y - span.x) * (x * x) : span.x + (span.y - span.x) * (x * x);
             bool still = r == (mode == MODE_MIP ? 0u : CELL_RADIUS_MAX) ||
-                         (acc.g > 0.0 && (mode == MODE_MIP ? q <= acc.r : q >= acc.r));
+                         (mode == MODE_MIP ? q <= acc.r : q >= acc.r);
             r = still ? 1u : 0u;
           }
           if (r != 0u && (mode == MODE_MIP || mode == MODE_MINIP)) {
@@ -369,16 +384,22 @@ void main() {
             prev_ok = false;
             continue;
           }
-          float texel = texel_at(slot_base, local);
-          float s = clamp(texel * fr.value_map.x + fr.value_map.y, 0.0, 1.0);
+          float texel, s;
+          if (mode == MODE_MIP || mode == MODE_MINIP) {
+            // In the records' units, the unit folded into the value map.
+            texel = sample_brick_raw(slot, slot_base, local + float(GHOST));
+            s = clamp(texel * (fr.value_map.x * RAW_UNIT) + fr.value_map.y, 0.0, 1.0);
+          } else {
+            texel = texel_at(slot_base, local);
+            s = clamp(texel * fr.value_map.x + fr.value_map.y, 0.0, 1.0);
+          }
           nsamp += 1u;
           if (mode != MODE_DVR) {
-            lod_sum += float(Ls);  // modes other than DVR: the mean level of the samples
+            // Modes other than DVR: the mean level of the samples (MIP, MinIP: summed a brick at once).
+            if (mode != MODE_MIP && mode != MODE_MINIP) lod_sum += float(Ls);
             if (mode == MODE_MIP || mode == MODE_MINIP) {
-              // acc.r: the extreme so far, acc.g: 1 once there is one (main turns it into colour).
-              if (acc.g == 0.0 || (mode == MODE_MIP ? s > acc.r : s < acc.r)) acc.r = s;
-              acc.g = 1.0;
-              flags |= RAY_SAMPLED;
+              // acc.r: the extreme so far (main turns it into colour; RAY_SAMPLED after the march).
+              acc.r = mode == MODE_MIP ? max(acc.r, s) : min(acc.r, s);
               k += m;
               continue;
             }
@@ -448,7 +469,8 @@ void main() {
           }
           k += m;
           if (acc.a >= ert) break;
-        } while (t0 + (float(k) + jit) * Delta < min(tend, t1));
+        } while (mode == MODE_MIP || mode == MODE_MINIP ? float(k) < lk_end : t0 + (float(k) + jit) * Delta < min(tend, t1));
+        if (mode == MODE_MIP || mode == MODE_MINIP) lod_sum += float(Ls) * float(nsamp - nsamp_brick);
       }
       } while (pend);
       }
@@ -470,6 +492,7 @@ void main() {
       }
       }  // the march
       if (extreme_at_end(acc, mode)) acc.a = 1.0;  // ended by the TF: its class is saturated
+      if ((mode == MODE_MIP || mode == MODE_MINIP) && has_extreme(acc, mode)) flags |= RAY_SAMPLED;
       if (acc.a >= fr.params.y) flags |= RAY_SATURATED;
       taken = nsamp - st.samples;
     }
@@ -487,7 +510,7 @@ void main() {
     if (mode == MODE_MIP || mode == MODE_MINIP) {
       // Section 8: the TF at the extreme, its opacity uncorrected (the table is baked so).
       vec4 c4 = tf_lookup(acc.r);
-      outc = acc.g > 0.0 ? vec4(c4.a * c4.rgb, c4.a) : vec4(0.0);
+      outc = has_extreme(acc, mode) ? vec4(c4.a * c4.rgb, c4.a) : vec4(0.0);
     }
     if ((fflags & FRAME_DEBUG_CLASS) != 0u) {
       outc = cls == CLASS_EMPTY ? vec4(0, 1, 0, 1) : cls == CLASS_SATURATED ? vec4(0, 0, 1, 1)

@@ -69,4 +69,32 @@ float sample_brick(uint slot, vec3 slot_base, vec3 p) {
   return mix(cy.x, cy.y, f.x);
 }
 
+// The trilinear value at p in the records' own units (uint8: 0-255, uint16: 0-65535, float as
+// is; RAW_UNIT converts), for MIP and MinIP, which fold the unit into the value map. p lies
+// within the brick's half-voxel margin plus GHOST, so its cell needs no clamp.
+const float RAW_UNIT = VOXEL_BYTES == 1u ? 1.0 / 255.0 : VOXEL_BYTES == 2u ? 1.0 / 65535.0 : 1.0;
+float sample_brick_raw(uint slot, vec3 slot_base, vec3 p) {
+  const uint S = BRICK + 2u * GHOST;
+  vec3 i0f = floor(p);
+  vec3 f = fract(p);
+  uvec3 i0 = uvec3(i0f);
+  uint v = slot * S * S * S + i0.x + S * (i0.y + S * i0.z);
+  vec4 z0, z1;
+  const uint sz = S * S;
+  if (VOXEL_BYTES == 1u) {
+    uint w0 = imageLoad(pool_r32, int(v)).x, w1 = imageLoad(pool_r32, int(v + sz)).x;
+    z0 = vec4(uvec4(w0, w0 >> 8u, w0 >> 16u, w0 >> 24u) & 0xFFu);
+    z1 = vec4(uvec4(w1, w1 >> 8u, w1 >> 16u, w1 >> 24u) & 0xFFu);
+  } else if (VOXEL_BYTES == 2u) {
+    uvec2 w0 = imageLoad(pool_rg32, int(v)).xy, w1 = imageLoad(pool_rg32, int(v + sz)).xy;
+    z0 = vec4(uvec4(w0.x, w0.x >> 16u, w0.y, w0.y >> 16u) & 0xFFFFu);
+    z1 = vec4(uvec4(w1.x, w1.x >> 16u, w1.y, w1.y >> 16u) & 0xFFFFu);
+  } else {
+    z0 = uintBitsToFloat(imageLoad(pool_rgba32, int(v))); z1 = uintBitsToFloat(imageLoad(pool_rgba32, int(v + sz)));
+  }
+  vec4 c = mix(z0, z1, f.z);
+  vec2 cy = mix(c.xy, c.zw, f.y);
+  return mix(cy.x, cy.y, f.x);
+}
+
 #include "raycast_body.glsl"

@@ -125,10 +125,13 @@ uint sample_past(uint k, float t, float t0, float Delta, float jit) {
   return max(k + 1u, uint(max(ceil((t - t0) / Delta - jit), 0.0)));
 }
 
-// MIP, MinIP (acc.r the extreme, acc.g 1 once there is one): nothing passes the end of the TF's
-// range (s = 1, MinIP s = 0), so the ray is done.
+// MIP, MinIP: acc.r is the extreme of the samples, starting past the end of [0, 1] (MIP -1,
+// MinIP 2), so that no test needs to know whether there is one yet.
+bool has_extreme(vec4 acc, uint mode) { return mode == MODE_MIP ? acc.r >= 0.0 : acc.r <= 1.0; }
+
+// MIP, MinIP: nothing passes the end of the TF's range (s = 1, MinIP s = 0), so the ray is done.
 bool extreme_at_end(vec4 acc, uint mode) {
-  return (mode == MODE_MIP || mode == MODE_MINIP) && acc.g > 0.0 && (mode == MODE_MIP ? acc.r >= 1.0 : acc.r <= 0.0);
+  return (mode == MODE_MIP || mode == MODE_MINIP) && (mode == MODE_MIP ? acc.r >= 1.0 : acc.r <= 0.0);
 }
 
 // Rendering model section 10: the fraction of a step by which a pixel's samples move.

@@ -30,12 +30,17 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 # name, kind, [(file, old, new), ...], gtest filter of the tests expected to fail, extra env.
 FAULTS = [
     ("nearest filtering", "shader",
-     [("shaders/raycast_buffer.comp", "  vec3 f = p - i0f;\n", "  vec3 f = step(0.5, p - i0f);\n")],
+     [("shaders/raycast_buffer.comp", "  vec3 f = p - i0f;\n", "  vec3 f = step(0.5, p - i0f);\n"),
+      ("shaders/raycast_buffer.comp", "  vec3 f = fract(p);\n", "  vec3 f = step(0.5, fract(p));\n")],
      "VulkanRenderer.FullResMatchesModel", {}),
     ("half-voxel shift", "shader",
      [("shaders/raycast_body.glsl", "vec3 c = clamp(uu * n - 0.5, vec3(0.0), n - 1.0);",
        "vec3 c = clamp(uu * n, vec3(0.0), n - 1.0);")],
      "VulkanRenderer.FullResMatchesModel", {}),
+    ("a half-voxel shift of MIP's and MinIP's samples", "shader",
+     [("shaders/raycast_body.glsl", "vec3 l_a = (ou + (t0 + jit * Delta) * du) * n - 0.5 - bo,",
+       "vec3 l_a = (ou + (t0 + jit * Delta) * du) * n - bo,")],
+     "VulkanModes.EachModeAgreesWithTheReference", {}),
     ("no opacity correction on coarse levels", "shader",
      [("shaders/raycast_body.glsl", "if (q < int(es)) keep *= keep;", "if (false) keep *= keep;")],
      "VulkanLod.OwnPyramidWhoseLevelsAreNotPowersOfTwoApart", {}),

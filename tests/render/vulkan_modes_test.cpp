@@ -95,7 +95,9 @@ TEST(VulkanModes, EachModeAgreesWithTheReference) {
     for (std::string extra : {std::string(""), std::string(", ") + kCut + R"(, "jitter": true)"}) {
       std::string js = "{" + mode + extra + "}";
       Both b = render_both(src, *vk, frame(js));
-      EXPECT_GE(b.db, 50.0) << js;
+      // Near what the renderers reach (texel buffer 72-77 dB, atlas 62-64 dB, MinIP and iso
+      // higher); half a voxel's shift of MIP's samples reads 52-55 dB.
+      EXPECT_GE(b.db, 58.0) << js;
     }
   // Jitter alone moves the samples of a DVR frame (and the renderers still agree); a coarse
   // step shows it.
