@@ -301,19 +301,10 @@ void main() {
         // axis (0.86x the warm MIP frame; DVR, whose loop holds more, was no faster so).
         vec3 l_a = (ou + (t0 + jit * Delta) * du) * n - 0.5 - bo, l_b = (Delta * du) * n;
         vec3 l_lo = max(vec3(-0.5), -bo), l_hi = min(vec3(fb - 0.5), n - 1.0 - bo);
-        bool ext_end = false;
         uint nsamp_brick = nsamp;
         prev_ok = false;
         // The first sample belongs to this brick by construction; later ones while inside.
         do {
-          // MIP, MinIP: a ray whose extreme reached the end of the TF's range is done, seen an
-          // iteration late: its last sample's gather stays off the chain that leads from one
-          // sample to the next (an exit taken on the value at once made every iteration wait for
-          // the gather), and the iteration between leaps (no cell can move the extreme).
-          if (mode == MODE_MIP || mode == MODE_MINIP) {
-            if (ext_end) break;
-            ext_end = extreme_at_end(acc, mode);
-          }
           float t = t0 + (float(k) + jit) * Delta;
           vec3 uu = ou + t * du;
           vec3 local;
