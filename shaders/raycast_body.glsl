@@ -298,7 +298,7 @@ void main() {
         uint cached_cw = 0xFFFFFFFFu, cached_bits = 0u;
         // MIP, MinIP: sample k's position in the brick (voxel centres at integers), linear in k,
         // clamped to the volume's voxels and the brick's half-voxel margin: one multiply-add an
-        // axis (0.86x the warm MIP frame; DVR, whose loop holds more, was no faster so).
+        // axis (DVR, whose loop holds more, was no faster so).
         vec3 l_a = (ou + (t0 + jit * Delta) * du) * n - 0.5 - bo, l_b = (Delta * du) * n;
         vec3 l_lo = max(vec3(-0.5), -bo), l_hi = min(vec3(fb - 0.5), n - 1.0 - bo);
         uint nsamp_brick = nsamp;

@@ -71,7 +71,9 @@ float sample_brick(uint slot, vec3 slot_base, vec3 p) {
 
 // The trilinear value at p in the records' own units (uint8: 0-255, uint16: 0-65535, float as
 // is; RAW_UNIT converts), for MIP and MinIP, which fold the unit into the value map. p lies
-// within the brick's half-voxel margin plus GHOST, so its cell needs no clamp.
+// within the brick's half-voxel margin plus GHOST, so its cell needs no clamp. It reads the
+// records itself: with one function shared with sample_brick, lavapipe's MIP loop executed 55%
+// more instructions (valgrind --tool=cachegrind, docs/status.md).
 const float RAW_UNIT = VOXEL_BYTES == 1u ? 1.0 / 255.0 : VOXEL_BYTES == 2u ? 1.0 / 65535.0 : 1.0;
 float sample_brick_raw(uint slot, vec3 slot_base, vec3 p) {
   const uint S = BRICK + 2u * GHOST;
