@@ -95,7 +95,7 @@ TEST(VulkanModes, EachModeAgreesWithTheReference) {
     for (std::string extra : {std::string(""), std::string(", ") + kCut + R"(, "jitter": true)"}) {
       std::string js = "{" + mode + extra + "}";
       Both b = render_both(src, *vk, frame(js));
-      // Near what the renderers reach (texel buffer 72-77 dB, atlas 62-64 dB, MinIP and iso
+      // Near what the renderers reach (texel buffer 72-77 dB, atlas 61.7-64 dB, MinIP and iso
       // higher); half a voxel's shift of MIP's samples reads 52-55 dB.
       EXPECT_GE(b.db, 58.0) << js;
     }
